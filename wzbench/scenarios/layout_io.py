@@ -1,0 +1,201 @@
+"""JSON round trip for layouts with strict, typed decoding.
+
+`load_layout(path)` either returns a fully typed :class:`Layout` or raises :class:`InputError` naming the
+file, the field path (e.g. ``devices[3].type``) and what is allowed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import typing
+from pathlib import Path
+
+from wzbench.errors import InputError
+from wzbench.scenarios import model as M
+
+_FLOAT_DIGITS = 4
+
+# enumerated string fields: (dataclass, field) -> allowed values
+_ENUMS: dict[tuple[type, str], tuple] = {
+    (M.Layout, "town"): M.TOWNS,
+    (M.Layout, "family"): M.FAMILIES,
+    (M.Layout, "device_type"): M.DEVICE_TYPES,
+    (M.Device, "type"): M.DEVICE_TYPES,
+    (M.Prop, "kind"): M.PROP_KINDS,
+    (M.Lane, "kind"): M.LANE_KINDS,
+    (M.Lane, "left_line"): M.LINE_TYPES,
+    (M.Lane, "right_line"): M.LINE_TYPES,
+    (M.ZoneElement, "kind"): M.ELEMENT_KINDS,
+    (M.RefSegment, "kind"): ("straight", "arc"),
+    (M.Junction, "kind"): ("exit", "fork"),
+    (M.WorkZone, "side"): ("left", "right", "centre"),
+    (M.TrajectoryOption, "command"): tuple(M.COMMANDS),
+    (M.TrafficSpec, "kind"): M.TRAFFIC_KINDS,
+}
+# fields that must be strictly positive
+_POSITIVE = {
+    (M.Lane, "width"), (M.CorridorLane, "width"), (M.Device, "length"), (M.Device, "width"),
+    (M.Device, "height"), (M.Prop, "length"), (M.Prop, "width"), (M.Prop, "height"),
+    (M.RefSegment, "length"), (M.Road, "speed_limit"), (M.Lane, "speed_limit"), (M.WorkZone, "speed_limit"),
+    (M.Route, "length"), (M.TrafficSpec, "length"), (M.TrafficSpec, "width"),
+}
+_NON_NEGATIVE = {(M.Road, "shoulder_left"), (M.Road, "shoulder_right"), (M.TrafficSpec, "speed")}
+
+
+def _round(v: float) -> float:
+    r = round(float(v), _FLOAT_DIGITS)
+    return 0.0 if r == 0 else r  # no "-0.0" in files
+
+
+def to_dict(obj):
+    """Dataclass tree -> JSON-ready python objects (floats rounded to 0.1 mm)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): to_dict(v) for k, v in obj.items()}
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float) or hasattr(obj, "__float__"):
+        return _round(obj)
+    raise TypeError(f"cannot serialise {type(obj).__name__}")
+
+
+def layout_to_json(layout: M.Layout) -> str:
+    return json.dumps(to_dict(layout), indent=1, sort_keys=False) + "\n"
+
+
+def _decode(value, tp, source: str, path: str, owner: type | None = None, name: str = ""):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise InputError(source, path or tp.__name__, f"expected an object, got {type(value).__name__}")
+        hints = typing.get_type_hints(tp)
+        kwargs = {}
+        for f in dataclasses.fields(tp):
+            fpath = f"{path}.{f.name}" if path else f.name
+            if f.name not in value:
+                has_default = f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+                if has_default:
+                    continue
+                raise InputError(source, fpath, "missing required field")
+            kwargs[f.name] = _decode(value[f.name], hints[f.name], source, fpath, tp, f.name)
+        unknown = sorted(set(value) - {f.name for f in dataclasses.fields(tp)})
+        if unknown:
+            raise InputError(source, f"{path + '.' if path else ''}{unknown[0]}",
+                             f"unknown field (allowed: {', '.join(f.name for f in dataclasses.fields(tp))})")
+        return tp(**kwargs)
+    if origin is list:
+        if not isinstance(value, list):
+            raise InputError(source, path, f"expected a list, got {type(value).__name__}")
+        (item_tp,) = typing.get_args(tp) or (typing.Any,)
+        return [_decode(v, item_tp, source, f"{path}[{i}]") for i, v in enumerate(value)]
+    if origin is dict or tp is dict:
+        if not isinstance(value, dict):
+            raise InputError(source, path, f"expected an object, got {type(value).__name__}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(source, path, f"expected a finite number, got {value!r}")
+        value = float(value)
+        if (owner, name) in _POSITIVE and value <= 0:
+            raise InputError(source, path, f"must be > 0, got {value}")
+        if (owner, name) in _NON_NEGATIVE and value < 0:
+            raise InputError(source, path, f"must be >= 0, got {value}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(source, path, f"expected an integer, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise InputError(source, path, f"expected a string, got {value!r}")
+        allowed = _ENUMS.get((owner, name))
+        if allowed is not None and value not in allowed:
+            raise InputError(source, path, f"unknown value {value!r} (allowed: {', '.join(allowed)})")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise InputError(source, path, f"expected true/false, got {value!r}")
+        return value
+    return value  # typing.Any / untyped list items (e.g. [index, command] pairs)
+
+
+def layout_from_dict(data, source: str = "<layout>") -> M.Layout:
+    if not isinstance(data, dict):
+        raise InputError(source, "<root>", "expected a JSON object")
+    version = data.get("schema_version")
+    if version != M.SCHEMA_VERSION:
+        raise InputError(source, "schema_version", f"unsupported value {version!r} (allowed: {M.SCHEMA_VERSION})")
+    layout = _decode(data, M.Layout, source, "")
+    _check_semantics(layout, source)
+    return layout
+
+
+def _check_semantics(layout: M.Layout, source: str) -> None:
+    """Cross-field checks that typing cannot express."""
+    for i, lane in enumerate(layout.road.lanes):
+        if lane.direction not in (-1, 1):
+            raise InputError(source, f"road.lanes[{i}].direction", f"must be 1 or -1, got {lane.direction}")
+        if len(lane.centre) < 2:
+            raise InputError(source, f"road.lanes[{i}].centre", "needs at least 2 points")
+        kind = lane.geometry.get("kind")
+        if kind not in M.GEOMETRY_KINDS:
+            raise InputError(source, f"road.lanes[{i}].geometry.kind",
+                             f"unknown value {kind!r} (allowed: {', '.join(M.GEOMETRY_KINDS)})")
+    ids = [d.device_id for d in layout.devices] + [p.prop_id for p in layout.props]
+    if len(ids) != len(set(ids)):
+        raise InputError(source, "devices", "device/prop ids must be unique")
+    options = {o.option_id for o in layout.trajectory_options}
+    if not options:
+        raise InputError(source, "trajectory_options", "at least one trajectory option is required")
+    if layout.route.option_id not in options:
+        raise InputError(source, "route.option_id",
+                         f"unknown option {layout.route.option_id!r} (allowed: {', '.join(sorted(options))})")
+    if len(layout.route.waypoints) < 2:
+        raise InputError(source, "route.waypoints", "needs at least 2 points")
+    for i, cmd in enumerate(layout.route.commands):
+        if not (isinstance(cmd, list) and len(cmd) == 2 and isinstance(cmd[0], int) and cmd[1] in M.COMMANDS):
+            raise InputError(source, f"route.commands[{i}]",
+                             f"expected [waypoint_index, command] with command in {', '.join(M.COMMANDS)}")
+
+
+def load_layout(path: str | os.PathLike) -> M.Layout:
+    """Read and type-check one layout file; raises InputError on any problem."""
+    source = str(path)
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise InputError(source, "<file>", f"cannot read ({exc.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(source, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
+    return layout_from_dict(data, source)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write via a temporary file and rename, so a reader never sees half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_layout(layout: M.Layout, path: str | os.PathLike) -> None:
+    atomic_write_text(path, layout_to_json(layout))
