@@ -9,6 +9,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import tempfile
 import typing
 from pathlib import Path
@@ -46,7 +47,8 @@ _NON_NEGATIVE = {(M.Road, "shoulder_left"), (M.Road, "shoulder_right"), (M.Traff
 
 
 def _round(v: float) -> float:
-    r = round(float(v), _FLOAT_DIGITS)
+    v = float(v)
+    r = round(v, _FLOAT_DIGITS if abs(v) >= 1 else 9)  # small values (curvatures) keep their precision
     return 0.0 if r == 0 else r  # no "-0.0" in files
 
 
@@ -67,8 +69,14 @@ def to_dict(obj):
     raise TypeError(f"cannot serialise {type(obj).__name__}")
 
 
+_NUMBER_LIST = re.compile(r"\[\s*(-?[\d.eE+-]+(?:,\s*-?[\d.eE+-]+)*)\s*\]")
+
+
 def layout_to_json(layout: M.Layout) -> str:
-    return json.dumps(to_dict(layout), indent=1, sort_keys=False) + "\n"
+    """Indented JSON with innermost number lists ([x, y] points) kept on one line."""
+    text = json.dumps(to_dict(layout), indent=1, sort_keys=False)
+    text = _NUMBER_LIST.sub(lambda m: "[" + ",".join(v.strip() for v in m.group(1).split(",")) + "]", text)
+    return text + "\n"
 
 
 def _decode(value, tp, source: str, path: str, owner: type | None = None, name: str = ""):

@@ -1,0 +1,5 @@
+import sys
+
+from wzbench.cli import main
+
+sys.exit(main())

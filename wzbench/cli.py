@@ -1,0 +1,44 @@
+"""The `wzbench` command line: `scenarios build|validate`, `run`, ... Bad input -> one line, exit code 2."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from wzbench.errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's usage errors: one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="wzbench", description="closed-loop work-zone driving benchmark")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    from wzbench.scenarios.cli import add_parser as add_scenarios
+
+    add_scenarios(sub)
+    try:
+        from wzbench.runner.cli import add_run_parser
+    except ImportError:
+        add_run_parser = None
+    if add_run_parser is not None:
+        add_run_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"wzbench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("wzbench: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

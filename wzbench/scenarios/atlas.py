@@ -1,0 +1,104 @@
+"""Top-down atlas picture of a layout (matplotlib, Agg): lanes, devices by type, corridor, options, route."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
+
+from wzbench.geometry import as_points, rect_corners  # noqa: E402
+from wzbench.scenarios import model as M  # noqa: E402
+
+DEVICE_COLOURS = {
+    "traffic_cone": "#ff7f0e", "drum": "#d62728", "type3_barricade": "#9467bd", "fence_panel": "#8c564b",
+    "movable_barrier": "#e377c2", "vertical_panel": "#bcbd22", "jersey_barrier": "#7f7f7f",
+    "fshape_barrier": "#17becf", "constant_slope_barrier": "#1f3b73",
+}
+PROP_COLOURS = {"work_vehicle": "#ffd700", "worker": "#00c000", "parked_car": "#4c72b0", "sign": "#ff00ff"}
+LINE_STYLES = {"dashed_white": ("white", (0, (3, 4))), "solid_white": ("white", "-"),
+               "solid_yellow": ("#f5c400", "-"), "double_yellow": ("#f5c400", "-")}
+
+
+def _edges(centre: np.ndarray, width: float):
+    d = np.gradient(centre, axis=0)
+    n = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+    return centre - n * width / 2, centre + n * width / 2  # left, right (n points to the left for +x travel)
+
+
+def render_atlas(layout: M.Layout, path: str | Path, dpi: int = 110) -> None:
+    route = as_points(layout.route.waypoints)
+    lo, hi = route.min(axis=0) - 30, route.max(axis=0) + 30
+    span = hi - lo
+    aspect = span[1] / max(span[0], 1e-6)
+    width_in = 14.0
+    height_in = float(np.clip(width_in * aspect, 3.5, 14.0))
+    fig, ax = plt.subplots(figsize=(width_in, height_in + 1.0))
+    ax.set_facecolor("#6b8e4e")
+    polys, lines = [], []
+    for lane in layout.road.lanes:
+        c = as_points(lane.centre)
+        left, right = _edges(c, lane.width)
+        polys.append(np.vstack([left, right[::-1]]))
+    ax.add_collection(PolyCollection(polys, facecolors="#3a3a3a", edgecolors="none", zorder=1))
+    shoulders = [np.vstack([*_edges(as_points(lane.centre), lane.width)[0:1],
+                            _edges(as_points(lane.centre), lane.width)[1][::-1]])
+                 for lane in layout.road.lanes if lane.kind == "shoulder"]
+    ax.add_collection(PolyCollection(shoulders, facecolors="#5a5a5a", edgecolors="none", zorder=1))
+    for lane in layout.road.lanes:
+        c = as_points(lane.centre)
+        left, right = _edges(c, lane.width)
+        for line, pts in ((lane.left_line, left), (lane.right_line, right)):
+            if line in LINE_STYLES:
+                colour, ls = LINE_STYLES[line]
+                ax.plot(pts[:, 0], pts[:, 1], color=colour, linestyle=ls, linewidth=0.8, zorder=2)
+    closed = as_points(layout.work_zone.closed_area)
+    ax.fill(closed[:, 0], closed[:, 1], color="#ff8c00", alpha=0.18, zorder=2, label="closed area")
+    for lane in layout.corridor:
+        if lane.direction < 0:
+            continue
+        c = as_points(lane.centre)
+        left, right = _edges(c, lane.width)
+        ax.add_collection(PolyCollection([np.vstack([left, right[::-1]])], facecolors="#00bfff", alpha=0.12,
+                                         edgecolors="none", zorder=2))
+    colours = ["#00e5ff", "#ff4da6"]
+    for k, opt in enumerate(layout.trajectory_options):
+        p = as_points(opt.points)
+        ax.plot(p[:, 0], p[:, 1], color=colours[k % 2], linewidth=1.2, linestyle="--", zorder=4,
+                label=f"option {opt.option_id} ({opt.command})")
+    ax.plot(route[:, 0], route[:, 1], color="white", linewidth=0.6, zorder=5, alpha=0.9, label="route")
+    ax.plot(*route[0], marker="o", color="white", zorder=6)
+    ax.plot(*route[-1], marker="*", color="white", markersize=10, zorder=6)
+    by_type: dict[str, list] = {}
+    for d in layout.devices:
+        by_type.setdefault(d.type, []).append(d)
+    for dtype, devs in by_type.items():
+        corners = rect_corners([d.x for d in devs], [d.y for d in devs], np.radians([d.yaw_deg for d in devs]),
+                               [max(d.length, 0.6) for d in devs], [max(d.width, 0.6) for d in devs])
+        ax.add_collection(PolyCollection(list(corners), facecolors=DEVICE_COLOURS[dtype], edgecolors="black",
+                                         linewidths=0.2, zorder=7))
+        ax.plot([], [], "s", color=DEVICE_COLOURS[dtype], label=f"{dtype} ({len(devs)})")
+    for kind in M.PROP_KINDS:
+        props = [p for p in layout.props if p.kind == kind]
+        if not props:
+            continue
+        corners = rect_corners([p.x for p in props], [p.y for p in props], np.radians([p.yaw_deg for p in props]),
+                               [p.length for p in props], [p.width for p in props])
+        ax.add_collection(PolyCollection(list(corners), facecolors=PROP_COLOURS[kind], edgecolors="black",
+                                         linewidths=0.3, zorder=7))
+        ax.plot([], [], "s", color=PROP_COLOURS[kind], label=f"{kind} ({len(props)})")
+    ax.add_collection(LineCollection([], zorder=1))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(hi[1], lo[1])  # y grows to the right of +x travel: draw it downwards like highway-env
+    ax.set_aspect("equal")
+    ax.set_title(f"{layout.layout_id}  ({layout.family}, {layout.town}, device {layout.device_type}, "
+                 f"route {layout.route.length:.0f} m, zone {layout.work_zone.speed_limit * 2.23694:.0f} mph)",
+                 fontsize=10)
+    ax.legend(loc="upper left", fontsize=6, ncol=4, framealpha=0.8)
+    ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi, metadata={"Software": None})
+    plt.close(fig)

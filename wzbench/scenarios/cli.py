@@ -1,0 +1,78 @@
+"""`wzbench scenarios build|validate`."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from wzbench.errors import InputError
+from wzbench.scenarios.layout_io import load_layout
+
+DEFAULT_DIR = Path("scenarios")
+
+
+def add_parser(subparsers) -> None:
+    sc = subparsers.add_parser("scenarios", help="build or validate the work-zone scenario catalogue")
+    sub = sc.add_subparsers(dest="scenarios_cmd", required=True)
+    b = sub.add_parser("build", help="generate the 76 layouts, the 228-route XML and the atlas")
+    b.add_argument("--out", default=str(DEFAULT_DIR), help="output folder (default: scenarios)")
+    b.add_argument("--no-atlas", action="store_true", help="skip the atlas pictures")
+    b.set_defaults(func=cmd_build)
+    v = sub.add_parser("validate", help="check layouts and routes against the MUTCD and corridor rules")
+    v.add_argument("paths", nargs="*", help="layout JSON files, folders of them, or route XML files "
+                                            "(default: scenarios/layouts and scenarios/workzoneplan228.xml)")
+    v.set_defaults(func=cmd_validate)
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from wzbench.scenarios.catalogue import build_catalogue_layouts, write_catalogue
+
+    layouts = build_catalogue_layouts()
+    write_catalogue(args.out, layouts, atlas=not args.no_atlas)
+    print(f"wrote {len(layouts)} layouts and {3 * len(layouts)} routes to {args.out}")
+    return cmd_validate(argparse.Namespace(paths=[str(Path(args.out) / "layouts"),
+                                                   str(Path(args.out) / "workzoneplan228.xml")]))
+
+
+def _collect(paths: list[str]) -> tuple[list[Path], list[Path]]:
+    if not paths:
+        paths = [str(DEFAULT_DIR / "layouts"), str(DEFAULT_DIR / "workzoneplan228.xml")]
+    jsons, xmls = [], []
+    for p in map(Path, paths):
+        if p.is_dir():
+            jsons += sorted(p.glob("*.json"))
+        elif p.suffix == ".xml":
+            xmls.append(p)
+        elif p.suffix == ".json":
+            jsons.append(p)
+        elif not p.exists():
+            raise InputError(str(p), "<path>", "no such file or folder")
+        else:
+            raise InputError(str(p), "<path>", "expected a layout .json, a route .xml or a folder")
+    return jsons, xmls
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from wzbench.scenarios.routes_xml import load_routes
+    from wzbench.scenarios.validate import check_catalogue, validate_layout
+
+    jsons, xmls = _collect(args.paths)
+    for p in jsons + xmls:
+        if not p.exists():
+            raise InputError(str(p), "<path>", "no such file")
+    layouts = [load_layout(p) for p in jsons]
+    violations = []
+    for lay in layouts:
+        violations += validate_layout(lay)
+    routes = []
+    for x in xmls:
+        entries = load_routes(x)
+        routes += entries
+        violations += check_catalogue(layouts, entries, xml_name=x.name)
+    if not xmls:
+        violations += check_catalogue(layouts, None)
+    for v in violations:
+        print(v)
+    print(f"layouts={len(layouts)} routes={len(routes)} violations={len(violations)}")
+    sys.stdout.flush()
+    return 1 if violations else 0

@@ -1,0 +1,73 @@
+"""MUTCD Part 6 formulas (work-zone-geometry.md sec. 1-3), metric units: metres, m/s.
+
+L is the merging taper length for a lateral offset W at speed v; the other tapers are fractions of it.
+"""
+from __future__ import annotations
+
+MPH = 0.44704  # m/s per mph
+HIGH_SPEED = 20.1  # m/s (45 mph): the formula switches here
+
+# advance warning sign spacing A, B, C (m) by road type
+SIGN_SPACING = {
+    "urban_low": (30.0, 30.0, 30.0),
+    "urban_high": (107.0, 107.0, 107.0),
+    "rural": (152.0, 152.0, 152.0),
+    "freeway": (305.0, 457.0, 805.0),
+}
+LATERAL_BUFFER_TYPICAL = 0.6
+MIN_OPEN_LANE_WIDTH = 3.0  # to the near face of devices
+MIN_SHOULDER_AS_LANE = 3.0
+DOWNSTREAM_TAPER = (15.0, 30.0)  # length range, spacing about 6 m
+FLAGGER_TAPER = (15.0, 30.0)
+DOWNSTREAM_SPACING = 6.0
+TAPER_SPACING_S = 0.68  # s * v: 1.0 x speed (mph) in feet
+TANGENT_SPACING_S = 1.36  # s * v: 2.0 x speed (mph) in feet
+
+
+def mph(v_mph: float) -> float:
+    return v_mph * MPH
+
+
+def taper_length(offset: float, speed: float) -> float:
+    """Merging taper L (m) for lateral offset W (m) at speed v (m/s)."""
+    if offset <= 0 or speed <= 0:
+        raise ValueError("offset and speed must be positive")
+    if speed < HIGH_SPEED:
+        return offset * speed**2 / 12.0
+    return 2.237 * offset * speed
+
+
+def min_taper_length(kind: str, offset: float, speed: float) -> float:
+    """Minimum length of a taper of the given kind (MUTCD Table 6C-3/6C-4)."""
+    if kind == "merging_taper":
+        return taper_length(offset, speed)
+    if kind in ("shifting_taper", "return_taper"):
+        return 0.5 * taper_length(offset, speed)
+    if kind == "shoulder_taper":
+        return taper_length(offset, speed) / 3.0
+    if kind in ("flagger_taper",):
+        return FLAGGER_TAPER[0]
+    if kind == "downstream_taper":
+        return DOWNSTREAM_TAPER[0]
+    raise ValueError(f"no taper rule for {kind!r}")
+
+
+def taper_spacing_max(speed: float) -> float:
+    return TAPER_SPACING_S * speed
+
+
+def tangent_spacing_max(speed: float) -> float:
+    return TANGENT_SPACING_S * speed
+
+
+def buffer_length(speed: float) -> float:
+    """Longitudinal buffer B ~ stopping sight distance (Table 6C-2)."""
+    return 2.5 * speed + speed**2 / 6.8
+
+
+def road_type(speed: float, freeway: bool, urban: bool) -> str:
+    if freeway:
+        return "freeway"
+    if urban:
+        return "urban_high" if speed >= mph(40) else "urban_low"
+    return "rural"

@@ -1,0 +1,756 @@
+"""Scenario-family recipes (work-zone-geometry.md sec. 5): every length from the MUTCD formulas.
+
+`build_layout(town, family, seed, ...)` draws a road from the town style, lays out the work zone of the
+family upstream to downstream in the road frame, and returns a world-frame :class:`Layout`. Parameters
+that a caller overrides are range-checked; impossible requests raise :class:`InputError`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wzbench.errors import InputError
+from wzbench.scenarios import model as M
+from wzbench.scenarios import mutcd
+from wzbench.scenarios.builder import LayoutBuilder, make_route
+from wzbench.scenarios.frenet import Profile, ReferenceLine
+from wzbench.scenarios.towns import STYLES, RoadDraw, draw_road, reference_segments
+
+EGO_HALF_WIDTH = 1.05
+PARAM_RANGES = {
+    "taper_factor": (1.0, 1.5),
+    "workspace_length": (20.0, 400.0),
+    "shift_offset": (1.0, 3.6),
+    "face_gap": (0.2, 1.0),
+}
+MIN_LANES = {"lane_closure_merge": 2, "exit_ramp": 2}
+
+
+@dataclass
+class RecipeParams:
+    """Drawn (or overridden) recipe parameters, recorded in layout.params."""
+
+    taper_factor: float
+    workspace_length: float
+    device_type: str
+    side: str
+    face_gap: float
+    shift_offset: float
+    start_in_closed_lane: bool
+    lead_vehicle: bool
+    command: str
+    extra: dict = field(default_factory=dict)
+
+
+def _check_override(name: str, value, allowed) -> None:
+    src = "recipe parameters"
+    if isinstance(allowed, tuple) and len(allowed) == 2 and all(isinstance(a, float) for a in allowed):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise InputError(src, name, f"expected a number in [{allowed[0]}, {allowed[1]}], got {value!r}")
+        if not allowed[0] <= value <= allowed[1]:
+            raise InputError(src, name, f"must be in [{allowed[0]}, {allowed[1]}], got {value!r}")
+    elif value not in allowed:
+        raise InputError(src, name, f"unknown value {value!r} (allowed: {', '.join(map(str, allowed))})")
+
+
+def draw_params(rng: np.random.Generator, family: str, road: RoadDraw, device_type: str | None,
+                overrides: dict) -> RecipeParams:
+    style = road.style
+    p = RecipeParams(
+        taper_factor=float(rng.uniform(1.0, 1.5)),
+        workspace_length=float(rng.uniform(*style.workspace_length)),
+        device_type=device_type or str(rng.choice(M.DEVICE_TYPES)),
+        side=str(rng.choice(["left", "right"])),
+        face_gap=float(rng.uniform(0.25, 0.5)),
+        shift_offset=float(rng.uniform(1.0, min(3.6, road.lane_width))),
+        start_in_closed_lane=bool(rng.random() < 0.6),
+        lead_vehicle=bool(rng.random() < 0.4),
+        command=str(rng.choice(["LEFT", "RIGHT"] if family == "fork" else ["RIGHT", "STRAIGHT"])),
+    )
+    allowed = {
+        **PARAM_RANGES,
+        "device_type": M.DEVICE_TYPES,
+        "side": ("left", "right"),
+        "start_in_closed_lane": (True, False),
+        "lead_vehicle": (True, False),
+        "command": ("LEFT", "RIGHT") if family == "fork" else ("RIGHT", "STRAIGHT"),
+    }
+    for name, value in overrides.items():
+        if name not in allowed:
+            raise InputError("recipe parameters", name, f"unknown parameter (allowed: {', '.join(sorted(allowed))})")
+        _check_override(name, value, allowed[name])
+        setattr(p, name, type(getattr(p, name))(value))
+    return p
+
+
+def _point_type(p: RecipeParams, rng) -> str:
+    """Channelising device for tapers: the layout's type if it is a point device, else cones or drums."""
+    if p.device_type in ("traffic_cone", "drum", "vertical_panel"):
+        return p.device_type
+    return str(rng.choice(["traffic_cone", "drum"]))
+
+
+def _tangent_type(p: RecipeParams) -> str:
+    return "drum" if p.device_type == "type3_barricade" else p.device_type
+
+
+def _offset(dtype: str, gap: float) -> float:
+    """Lateral distance from a protected lane edge to the centre of a device line."""
+    return gap + M.DEVICE_SIZES[dtype][1] / 2
+
+
+class _Plan:
+    """Shared state of one recipe run."""
+
+    def __init__(self, town: str, family: str, seed: int, overrides: dict, device_type: str | None):
+        if town not in STYLES:
+            raise InputError("recipe parameters", "town", f"unknown value {town!r} (allowed: {', '.join(M.TOWNS)})")
+        if family not in M.FAMILIES:
+            raise InputError("recipe parameters", "family",
+                             f"unknown value {family!r} (allowed: {', '.join(M.FAMILIES)})")
+        self.town, self.family, self.seed = town, family, seed
+        self.rng = np.random.default_rng(seed)
+        style = STYLES[town]
+        need = MIN_LANES.get(family, 1)
+        if max(style.lanes_per_direction) < need:
+            raise InputError("recipe parameters", "family",
+                             f"{family} needs >= {need} lanes per direction; {town} has "
+                             f"{max(style.lanes_per_direction)}")
+        one_way = family in ("fork", "exit_ramp") or style.freeway
+        min_shoulder = 1.0 if family in ("lane_shift_return", "straight_within_lane") else 0.0
+        self.road = draw_road(style, self.rng, one_way=one_way, min_lanes=need, min_shoulder=min_shoulder)
+        self.p = draw_params(self.rng, family, self.road, device_type, overrides)
+        r = self.road
+        self.v = r.speed
+        self.L = lambda w: mutcd.taper_length(w, self.v)  # noqa: E731
+        self.taper_spacing = mutcd.taper_spacing_max(self.v)
+        self.tangent_spacing = mutcd.tangent_spacing_max(self.v)
+        self.buffer = mutcd.buffer_length(self.v) * float(self.rng.uniform(1.0, 1.2))
+        self.lane_change = max(30.0, 3.2 * r.zone_speed)
+        self.approach = float(self.rng.uniform(200, 280) if style.freeway else self.rng.uniform(110, 160))
+        rtype = mutcd.road_type(self.v, style.freeway, style.urban)
+        self.signs = mutcd.SIGN_SPACING[rtype]
+        self.rtype = rtype
+
+    def stations_start(self) -> float:
+        """Station of the transition (first taper): room for all three advance signs upstream."""
+        return sum(self.signs) + 40.0
+
+
+def _lanes(b: LayoutBuilder, r: RoadDraw, forward_profiles: dict[int, Profile] | None = None,
+           oncoming_profiles: dict[int, Profile] | None = None) -> None:
+    """Map lanes: forward, oncoming and shoulders. Profiles default to the map's constant offsets."""
+    n, w = r.lanes_per_direction, r.lane_width
+    for i in range(n):
+        prof = (forward_profiles or {}).get(i, Profile.constant(r.forward_centre(i)))
+        left = ("solid_yellow" if r.median > 0 else "double_yellow") if (i == 0 and r.two_way) else \
+            ("solid_yellow" if i == 0 else "dashed_white")
+        right = "solid_white" if i == n - 1 else "dashed_white"
+        b.add_lane(f"f{i}", "travel", 1, w, prof, left, right)
+    if r.two_way:
+        for j in range(n):
+            prof = (oncoming_profiles or {}).get(j, Profile.constant(r.oncoming_centre(j)))
+            # seen along the reference direction: left side is the outer edge
+            left = "solid_white" if j == n - 1 else "dashed_white"
+            right = ("solid_yellow" if r.median > 0 else "double_yellow") if j == 0 else "dashed_white"
+            b.add_lane(f"o{j}", "travel", -1, w, prof, left, right)
+    if r.shoulder_right >= 1.0:
+        b.add_lane("shoulder_r", "shoulder", 1, r.shoulder_right,
+                   Profile.constant(r.forward_right_edge + r.shoulder_right / 2), "solid_white", "none")
+    if r.shoulder_left >= 1.0:
+        d = r.left_edge - r.shoulder_left / 2
+        b.add_lane("shoulder_l", "shoulder", -1 if r.two_way else 1, r.shoulder_left, Profile.constant(d),
+                   "none", "solid_white" if r.two_way else "solid_yellow")
+
+
+def _signs(b: LayoutBuilder, plan: _Plan, s_t0: float, d_sign: float) -> None:
+    a, bb, c = plan.signs
+    for s in (s_t0 - c - bb - a, s_t0 - c - bb, s_t0 - c):
+        b.sign("advance_sign", s, d_sign)
+
+
+def _lane_change(d_from: float, d_to: float, s_end: float, length: float) -> Profile:
+    return Profile([(s_end - length, d_from), (s_end, d_to)], ["smooth"])
+
+
+def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_option: str,
+            command_marks: list[tuple[float, str]], s_route0: float, s_t0: float, s_zone_end: float,
+            closed_lane_ids: list[str], side: str, offset: float) -> M.Layout:
+    """Assemble the Layout: route along the chosen option, work-zone record, parked cars, params."""
+    opt = next(o for o in b.options if o.option_id == route_option)
+    route = make_route(opt, [(d - s_route0, c) for d, c in command_marks], trigger_s=max(5.0, s_t0 - 60 - s_route0))
+    r = plan.road
+    if r.style.parked_cars and r.shoulder_right >= 2.0:
+        d = r.forward_right_edge + r.shoulder_right / 2
+        for s in np.arange(s_route0 + 10, s_t0 - 40, 12.0):
+            if plan.rng.random() < 0.5:
+                b.prop("parked_car", float(s), d)
+        for s in np.arange(s_zone_end + 40, b.ref.length - 10, 12.0):
+            if plan.rng.random() < 0.5 and plan.family not in ("fork", "exit_ramp"):
+                b.prop("parked_car", float(s), d)
+    closed = np.vstack(b.closed_polys) if len(b.closed_polys) == 1 else _merge_polys(b.closed_polys)
+    wz = M.WorkZone(speed_limit=r.zone_speed, approach_speed=r.speed, side=side, offset=offset,
+                    closed_lane_ids=closed_lane_ids, elements=b.elements, closed_area=closed.tolist())
+    for lane in b.lanes:
+        if lane.lane_id in closed_lane_ids:
+            lane.closed = [[s_t0, s_zone_end]]
+    x0, y0, yaw0 = b.ref.pose(np.array([0.0]))
+    road = M.Road(reference=b.ref.segments, lanes=b.lanes, speed_limit=r.speed, two_way=r.two_way,
+                  shoulder_left=r.shoulder_left, shoulder_right=r.shoulder_right,
+                  origin=[float(x0[0]), float(y0[0]), float(np.degrees(yaw0[0]))], junctions=plan_junctions(b))
+    p = plan.p
+    params = {
+        "taper_factor": p.taper_factor, "workspace_length": p.workspace_length, "side": p.side,
+        "face_gap": p.face_gap, "shift_offset": p.shift_offset, "start_in_closed_lane": p.start_in_closed_lane,
+        "lead_vehicle": p.lead_vehicle, "command": route.commands[-1][1] if plan.family in ("fork", "exit_ramp") else "LANEFOLLOW",
+        "lanes_per_direction": r.lanes_per_direction, "lane_width": r.lane_width, "approach_speed_mph":
+        round(r.speed / mutcd.MPH), "zone_speed_mph": round(r.zone_speed / mutcd.MPH), "median": r.median,
+        "road_type": plan.rtype, **p.extra,
+    }
+    return M.Layout(schema_version=M.SCHEMA_VERSION, layout_id=layout_id, index=index, town=plan.town,
+                    family=plan.family, seed=plan.seed, device_type=p.device_type, road=road, work_zone=wz,
+                    devices=b.devices, props=b.props, corridor=b.corridor, trajectory_options=b.options,
+                    route=route, traffic=b.traffic, params=params)
+
+
+def _merge_polys(polys: list[np.ndarray]) -> np.ndarray:
+    """Several closed areas are stored as one polygon ring per area joined through the first vertex."""
+    out = [polys[0]]
+    for poly in polys[1:]:
+        out.append(np.vstack([poly, poly[:1]]))
+        out.append(polys[0][:1])
+    return np.vstack(out)
+
+
+def plan_junctions(b: LayoutBuilder) -> list[M.Junction]:
+    return getattr(b, "junctions", [])
+
+
+def _lead(b: LayoutBuilder, plan: _Plan, option_id: str) -> None:
+    if plan.p.lead_vehicle:
+        b.traffic.append(M.TrafficSpec("lead", f"option:{option_id}", float(plan.rng.uniform(35, 55)),
+                                       plan.road.zone_speed * 0.9))
+
+
+# ---- families ------------------------------------------------------------------------------------
+
+def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    side = p.side
+    closed = [n - 1] if side == "right" else [0]
+    if n >= 3 and rng.random() < 0.35:
+        closed = [n - 2, n - 1] if side == "right" else [0, 1]
+    sgn = 1.0 if side == "right" else -1.0  # towards the closed side
+    open_edge = r.forward_left_edge + (min(closed) if side == "right" else max(closed) + 1) * w
+    outer_edge = r.forward_right_edge if side == "right" else r.forward_left_edge
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    d_line_t = open_edge + sgn * _offset(ttype, p.face_gap)
+    # tapers: one per closed lane (outermost first), a 2L tangent between them (TA-37)
+    s_t0 = plan.stations_start()
+    L = plan.L(w) * p.taper_factor
+    s_shoulder = None
+    ref_len_guess = s_t0 + len(closed) * 3 * L + plan.buffer + p.workspace_length + 200 + plan.approach
+    stations = {}
+    s = s_t0
+    tapers = []
+    for k in range(len(closed)):
+        d_from = outer_edge - sgn * k * w + sgn * 0.3
+        d_to = outer_edge - sgn * (k + 1) * w + sgn * _offset(ptype, p.face_gap)
+        tapers.append((s, s + L, d_from, d_to))
+        s += L + (2 * L if k < len(closed) - 1 else 0)
+    s_t1 = tapers[-1][1]
+    s_b1 = s_t1 + plan.buffer
+    s_w1 = s_b1 + p.workspace_length
+    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_end = s_d1 + float(rng.uniform(60, 100))
+    s_route0 = s_t0 - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    del ref_len_guess, stations
+    b = LayoutBuilder(ref, r, rng)
+    _lanes(b, r)
+    shoulder_w = r.shoulder_right if side == "right" else r.shoulder_left
+    if shoulder_w >= 1.0:  # shoulder taper L/3 upstream of the merging taper
+        s_shoulder = s_t0 - 1.0 - max(mutcd.min_taper_length("shoulder_taper", shoulder_w, plan.v) * p.taper_factor,
+                                      10.0)
+        b.device_line("shoulder_taper", Profile([(s_shoulder, outer_edge + sgn * (shoulder_w - 0.3)),
+                                                 (s_t0 - 1.0, outer_edge + sgn * 0.3)], ["linear"]),
+                      s_shoulder, s_t0 - 1.0, ptype, plan.taper_spacing,
+                      mutcd.min_taper_length("shoulder_taper", shoulder_w, plan.v))
+    _signs(b, plan, s_shoulder or s_t0, outer_edge + sgn * (shoulder_w + 1.0))
+    for k, (a, bb, d_from, d_to) in enumerate(tapers):
+        b.device_line("merging_taper", Profile([(a, d_from), (bb, d_to)], ["linear"]), a, bb, ptype,
+                      plan.taper_spacing, plan.L(w))
+        if k < len(tapers) - 1:  # tangent between tapers along the next lane line
+            b.device_line("buffer", Profile.constant(d_to), bb, tapers[k + 1][0], ptype, plan.tangent_spacing)
+    line = Profile.constant(d_line_t)
+    b.device_line("buffer", line, s_t1, s_b1, ttype, plan.tangent_spacing, mutcd.buffer_length(plan.v),
+                  endpoints=False)
+    b.device_line("work_space", line, s_b1, s_w1, ttype, plan.tangent_spacing)
+    if p.device_type == "type3_barricade":
+        b.barricades_across("work_space", s_b1 - 1.0, open_edge + sgn * 0.9, outer_edge - sgn * 0.4)
+    b.device_line("downstream_taper", Profile([(s_w1, d_line_t), (s_d1, outer_edge + sgn * 0.3)], ["linear"]),
+                  s_w1, s_d1, ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
+    b.sign("end_sign", s_d1 + 20.0, outer_edge + sgn * (shoulder_w + 1.0))
+    b.work_space_props(s_b1, s_w1, d_line_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer_edge + sgn * shoulder_w)
+    b.closed_area(s_t0, s_d1, Profile([(s_t0, outer_edge), (s_t1, open_edge), (s_w1, open_edge), (s_d1, outer_edge)],
+                                      ["linear", "linear", "linear"]), Profile.constant(outer_edge))
+    open_lanes = [i for i in range(n) if i not in closed]
+    target = max(open_lanes) if side == "right" else min(open_lanes)
+    start_lane = (min(closed) if side == "right" else max(closed)) if p.start_in_closed_lane else \
+        int(rng.choice(open_lanes))
+    d_start, d_target = r.forward_centre(start_lane), r.forward_centre(target)
+    marks = [(s_route0, "LANEFOLLOW")]
+    if start_lane in closed:
+        s_done = s_t0 - 5.0
+        prof = _lane_change(d_start, d_target, s_done, plan.lane_change)
+        marks += [(s_done - plan.lane_change, "CHANGELANERIGHT" if d_target > d_start else "CHANGELANELEFT"),
+                  (s_done, "LANEFOLLOW")]
+        final_lane = target
+    else:
+        prof = Profile.constant(d_start)
+        final_lane = start_lane
+    b.option("main", "LANEFOLLOW", prof, s_route0, s_end)
+    for i in open_lanes:
+        b.corridor_lane(f"f{i}", Profile.constant(r.forward_centre(i)), s_route0, s_end, w, ["main"] if i == final_lane else [])
+    for i in closed:
+        b.corridor_lane(f"f{i}_up", Profile.constant(r.forward_centre(i)), s_route0, s_t0, w, ["main"] if i == start_lane else [])
+        b.corridor_lane(f"f{i}_down", Profile.constant(r.forward_centre(i)), s_d1, s_end, w, [])
+    _lead(b, plan, "main")
+    if len(open_lanes) >= 2 and rng.random() < 0.5:
+        other = next(i for i in open_lanes if i != final_lane)
+        b.traffic.append(M.TrafficSpec("slow", f"corridor:f{other}", float(rng.uniform(20, 60)), r.zone_speed * 0.7))
+    p.extra.update(closed_lanes=len(closed), start_lane=start_lane, taper_length=L)
+    return _finish(plan, b, layout_id, index, "main", marks, s_route0, s_t0, s_d1,
+                   [f"f{i}" for i in closed], side, w * len(closed))
+
+
+def lane_shift_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-36: work at the right edge, every lane shifts left by W (the left shoulder / oncoming side too)."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    W = min(p.shift_offset, r.shoulder_left - 0.1 if r.shoulder_left >= 1.1 else p.shift_offset)
+    W = max(W, 1.0)
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    s_t0 = plan.stations_start()
+    Ls = 0.5 * plan.L(W) * p.taper_factor
+    s_t1 = s_t0 + Ls
+    s_b1 = s_t1 + plan.buffer * 0.5
+    s_w1 = s_b1 + p.workspace_length
+    s_r1 = s_w1 + Ls
+    s_end = s_r1 + float(rng.uniform(60, 100))
+    s_route0 = s_t0 - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    b = LayoutBuilder(ref, r, rng)
+    lead = 0.3 * Ls  # moving away from the devices: the lane leads the device line
+    shift = Profile([(s_t0 - lead, 0.0), (s_t1 - lead, -W), (s_w1 + lead, -W), (s_r1 + lead, 0.0)],
+                    ["smooth", "linear", "smooth"])
+    fwd = {i: Profile([(s, d + r.forward_centre(i)) for s, d in shift.knots], shift.modes) for i in range(n)}
+    onc = {j: Profile([(s, d + r.oncoming_centre(j)) for s, d in shift.knots], shift.modes) for j in range(n)} if r.two_way else {}
+    _lanes(b, r)
+    edge = r.forward_right_edge
+    dl = edge + _offset(ptype, p.face_gap)
+    dev = Profile([(s_t0, dl), (s_t1, dl - W), (s_w1, dl - W), (s_r1, dl)], ["linear", "linear", "linear"])
+    _signs(b, plan, s_t0, edge + r.shoulder_right + 1.0)
+    b.device_line("shifting_taper", dev, s_t0, s_t1, ptype, plan.taper_spacing, 0.5 * plan.L(W))
+    dl_t = edge - W + _offset(ttype, p.face_gap)
+    b.device_line("buffer", Profile.constant(dl_t), s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
+    b.device_line("work_space", Profile.constant(dl_t), s_b1, s_w1, ttype, plan.tangent_spacing)
+    b.device_line("return_taper", dev, s_w1, s_r1, ptype, plan.taper_spacing, 0.5 * plan.L(W), endpoints=False)
+    b.sign("end_sign", s_r1 + 20.0, edge + r.shoulder_right + 1.0)
+    b.work_space_props(s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, edge + r.shoulder_right)
+    b.closed_area(s_t0, s_r1, dev.shifted(-_offset(ptype, p.face_gap)), Profile.constant(edge + r.shoulder_right))
+    start_lane = int(rng.integers(0, n))
+    b.option("main", "LANEFOLLOW", fwd[start_lane], s_route0, s_end)
+    for i in range(n):
+        b.corridor_lane(f"f{i}", fwd[i], s_route0, s_end, w, ["main"] if i == start_lane else [])
+    # traffic follows the shifted lanes
+    for j, prof in onc.items():
+        if j == n - 1 and rng.random() < 0.5:
+            b.corridor_lane(f"o{j}", prof, s_route0, s_end, w, [], direction=-1)
+            b.traffic.append(M.TrafficSpec("oncoming", f"corridor:o{j}", float(rng.uniform(80, 160)), r.zone_speed))
+    _lead(b, plan, "main")
+    p.extra.update(shift_offset=W, shift_taper_length=Ls, start_lane=start_lane)
+    return _finish(plan, b, layout_id, index, "main", [(s_route0, "LANEFOLLOW")], s_route0, s_t0, s_r1,
+                   [], "right", W)
+
+
+def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-10 / TA-32 / TA-39: close the forward lane(s), cross into the oncoming roadway, cross back."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w, m = r.lanes_per_direction, r.lane_width, r.median
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    sep_type = ttype if M.DEVICE_SIZES[ttype][1] <= 0.62 else "drum"
+    s_t0 = plan.stations_start()
+    L = plan.L(w) * p.taper_factor
+    b_stations = []
+    s = s_t0
+    outer = r.forward_right_edge
+    d_close = r.forward_left_edge + _offset(ptype, p.face_gap)  # final closure line, forward side of centre
+    tapers = []
+    if n >= 2:  # first taper merges the right lanes into lane 0
+        d_mid = r.forward_left_edge + w + _offset(ptype, p.face_gap)
+        tapers.append((s, s + plan.L((n - 1) * w) * p.taper_factor, outer + 0.3, d_mid, plan.L((n - 1) * w)))
+        s = tapers[-1][1] + L
+        tapers.append((s, s + L, d_mid, d_close, plan.L(w)))
+    else:
+        tapers.append((s, s + L, outer + 0.3, d_close, plan.L(w)))
+    s_cross = tapers[-1][0]
+    s_t1 = tapers[-1][1]
+    s_b1 = s_t1 + plan.buffer * 0.5
+    s_w1 = s_b1 + p.workspace_length
+    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_back = s_d1 + plan.lane_change
+    s_end = s_back + float(rng.uniform(60, 90))
+    s_route0 = tapers[0][0] - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0 + 60, 20.0))
+    b = LayoutBuilder(ref, r, rng)
+    _lanes(b, r)
+    _signs(b, plan, s_t0, outer + r.shoulder_right + 1.0)
+    for a, bb, d0, d1, lmin in tapers:
+        b.device_line("merging_taper", Profile([(a, d0), (bb, d1)], ["linear"]), a, bb, ptype, plan.taper_spacing, lmin)
+    if n >= 2:
+        b.device_line("buffer", Profile.constant(tapers[0][3]), tapers[0][1], tapers[1][0], ptype,
+                      plan.tangent_spacing, endpoints=False)
+    line = Profile.constant(d_close)
+    b.device_line("buffer", line, s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
+    b.device_line("work_space", line, s_b1, s_w1, ttype, plan.tangent_spacing)
+    b.device_line("downstream_taper", Profile([(s_w1, d_close), (s_d1, outer + 0.3)], ["linear"]), s_w1, s_d1,
+                  ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
+    b.sign("end_sign", s_back + 20.0, outer + r.shoulder_right + 1.0)
+    b.work_space_props(s_b1, s_w1, d_close + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
+    b.closed_area(tapers[0][0], s_d1, Profile([(tapers[0][0], outer), (s_t1, r.forward_left_edge),
+                                               (s_w1, r.forward_left_edge), (s_d1, outer)],
+                                              ["linear", "linear", "linear"]), Profile.constant(outer + r.shoulder_right))
+    # the detour lane in the oncoming roadway, centred in the space left between the device faces
+    face_close = d_close - M.DEVICE_SIZES[ttype][1] / 2
+    if n >= 2:
+        d_sep = -(m / 2 + w)
+        face_sep = d_sep + M.DEVICE_SIZES[sep_type][1] / 2
+        d_det = 0.5 * (face_close + face_sep)
+        width_det = face_close - face_sep
+        b.device_line("two_way_section", Profile.constant(d_sep), s_t1, s_d1, sep_type, plan.tangent_spacing)
+        b.traffic.append(M.TrafficSpec("oncoming", "lane:o1", float(rng.uniform(60, 140)), r.zone_speed))
+    else:
+        d_det = r.oncoming_centre(0)
+        width_det = w
+    start_lane = 0 if n == 1 else int(rng.integers(0, n))
+    d_start = r.forward_centre(start_lane)
+    prof_knots = [(s_route0, d_start)]
+    modes = []
+    if n >= 2 and start_lane != 0:
+        prof_knots += [(tapers[0][0] - plan.lane_change - 5, d_start), (tapers[0][0] - 5, r.forward_centre(0))]
+        modes += ["linear", "smooth"]
+    prof_knots += [(s_cross - 5 - plan.lane_change, r.forward_centre(0)), (s_cross - 5, d_det),
+                   (s_d1, d_det), (s_back, r.forward_centre(0)), (s_end, r.forward_centre(0))]
+    modes += ["linear", "smooth", "linear", "smooth", "linear"]
+    if n == 1:
+        prof_knots[0] = (s_route0, d_start)
+    detour = Profile(prof_knots, modes)
+    b.option("main", "LANEFOLLOW", detour, s_route0, s_end)
+    b.corridor_lane("detour", detour, s_route0, s_end, max(width_det, 3.0), ["main"])
+    for i in range(n):
+        b.corridor_lane(f"f{i}_up", Profile.constant(r.forward_centre(i)), s_route0, tapers[0][0] if i else s_cross,
+                        w, [])
+        b.corridor_lane(f"f{i}_down", Profile.constant(r.forward_centre(i)), s_d1, s_end, w, [])
+    _lead(b, plan, "main")
+    p.extra.update(start_lane=start_lane, detour_offset=d_det, taper_length=L)
+    marks = [(s_route0, "LANEFOLLOW"), (s_cross - 5 - plan.lane_change, "CHANGELANELEFT"), (s_cross - 5, "LANEFOLLOW"),
+             (s_d1, "CHANGELANERIGHT"), (s_back, "LANEFOLLOW")]
+    return _finish(plan, b, layout_id, index, "main", marks, s_route0, s_t0, s_d1,
+                   [f"f{i}" for i in range(n)], "right", w * n)
+
+
+def straight_within_lane(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-5 / TA-6: shoulder work; a shoulder taper L/3 and devices along the edge line."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    side = "right" if (r.two_way or rng.random() < 0.7) else "left"
+    sgn = 1.0 if side == "right" else -1.0
+    edge = r.forward_right_edge if side == "right" else r.forward_left_edge
+    sh = r.shoulder_right if side == "right" else r.shoulder_left
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    if M.DEVICE_SIZES[ttype][1] + p.face_gap > sh - 0.2:
+        ttype = ptype if M.DEVICE_SIZES[ptype][1] + p.face_gap <= sh - 0.2 else "traffic_cone"
+    s_t0 = plan.stations_start()
+    Ls = max(mutcd.min_taper_length("shoulder_taper", sh, plan.v) * p.taper_factor, 10.0)
+    s_t1 = s_t0 + Ls
+    s_w0 = s_t1 + plan.buffer * 0.3
+    s_w1 = s_w0 + p.workspace_length
+    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_end = s_d1 + float(rng.uniform(60, 100))
+    s_route0 = s_t0 - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    b = LayoutBuilder(ref, r, rng)
+    _lanes(b, r)
+    dl = edge + sgn * _offset(ttype, p.face_gap)
+    _signs(b, plan, s_t0, edge + sgn * (sh + 1.0))
+    b.device_line("shoulder_taper", Profile([(s_t0, edge + sgn * (sh - 0.25)), (s_t1, dl)], ["linear"]), s_t0, s_t1,
+                  ptype, plan.taper_spacing, mutcd.min_taper_length("shoulder_taper", sh, plan.v))
+    b.device_line("buffer", Profile.constant(dl), s_t1, s_w0, ttype, plan.tangent_spacing, endpoints=False)
+    b.device_line("work_space", Profile.constant(dl), s_w0, s_w1, ttype, plan.tangent_spacing)
+    b.device_line("downstream_taper", Profile([(s_w1, dl), (s_d1, edge + sgn * (sh - 0.25))], ["linear"]), s_w1, s_d1,
+                  ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
+    b.sign("end_sign", s_d1 + 20.0, edge + sgn * (sh + 1.0))
+    b.work_space_props(s_w0, s_w1, dl + sgn * M.DEVICE_SIZES[ttype][1] / 2, edge + sgn * (sh + 2.5))
+    b.closed_area(s_t0, s_d1, Profile([(s_t0, edge + sgn * sh), (s_t1, edge), (s_w1, edge), (s_d1, edge + sgn * sh)],
+                                      ["linear"] * 3), Profile.constant(edge + sgn * (sh + 2.5)))
+    lane = n - 1 if side == "right" else 0
+    b.option("main", "LANEFOLLOW", Profile.constant(r.forward_centre(lane)), s_route0, s_end)
+    for i in range(n):
+        b.corridor_lane(f"f{i}", Profile.constant(r.forward_centre(i)), s_route0, s_end, w, ["main"] if i == lane else [])
+    _lead(b, plan, "main")
+    return _finish(plan, b, layout_id, index, "main", [(s_route0, "LANEFOLLOW")], s_route0, s_t0, s_d1,
+                   ["shoulder_r" if side == "right" else "shoulder_l"], side, sh)
+
+
+def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-33 on the other lane: an adjacent lane is closed, the ego's lane stays open and straight."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    s_t0 = plan.stations_start()
+    if n == 1:  # the oncoming lane is closed; its taper faces oncoming traffic (at our downstream end)
+        ego = 0
+        outer = r.left_edge
+        d_line = -(r.median / 2 + _offset(ttype, p.face_gap))
+        d_line_p = -(r.median / 2 + _offset(ptype, p.face_gap))
+        L = plan.L(w) * p.taper_factor
+        s_w0 = s_t0 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+        s_w1 = s_w0 + p.workspace_length
+        s_b1 = s_w1 + plan.buffer * 0.5
+        s_t1 = s_b1 + L
+        s_end = s_t1 + float(rng.uniform(40, 80))
+        s_route0 = s_t0 - plan.approach
+        ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+        b = LayoutBuilder(ref, r, rng)
+        _lanes(b, r)
+        _signs(b, plan, s_t0, r.forward_right_edge + r.shoulder_right + 1.0)
+        b.device_line("downstream_taper", Profile([(s_t0, outer - 0.3), (s_w0, d_line_p)], ["linear"]), s_t0, s_w0,
+                      ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0])
+        b.device_line("work_space", Profile.constant(d_line), s_w0, s_w1, ttype, plan.tangent_spacing, endpoints=False)
+        b.device_line("buffer", Profile.constant(d_line), s_w1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
+        b.device_line("merging_taper", Profile([(s_b1, d_line_p), (s_t1, outer - 0.3)], ["linear"]), s_b1, s_t1, ptype,
+                      plan.taper_spacing, plan.L(w))
+        b.work_space_props(s_w0, s_w1, d_line - M.DEVICE_SIZES[ttype][1] / 2, outer - r.shoulder_left)
+        b.closed_area(s_t0, s_t1, Profile([(s_t0, outer), (s_w0, -r.median / 2), (s_b1, -r.median / 2), (s_t1, outer)],
+                                          ["linear"] * 3), Profile.constant(outer - r.shoulder_left))
+        closed_ids, side, s_zone_end = ["o0"], "left", s_t1
+    else:
+        ego = int(rng.integers(0, n))
+        nb = [i for i in (ego - 1, ego + 1) if 0 <= i < n]
+        c = int(rng.choice(nb))
+        side = "right" if c > ego else "left"
+        sgn = 1.0 if side == "right" else -1.0
+        # close lane c and everything beyond it on that side
+        closed = list(range(c, n)) if side == "right" else list(range(0, c + 1))
+        open_edge = r.forward_left_edge + (c if side == "right" else c + 1) * w
+        outer = r.forward_right_edge if side == "right" else r.forward_left_edge
+        Wc = w * len(closed)
+        L = plan.L(Wc) * p.taper_factor
+        s_t1 = s_t0 + L
+        s_b1 = s_t1 + plan.buffer * 0.5
+        s_w1 = s_b1 + p.workspace_length
+        s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+        s_end = s_d1 + float(rng.uniform(60, 100))
+        s_route0 = s_t0 - plan.approach
+        ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+        b = LayoutBuilder(ref, r, rng)
+        _lanes(b, r)
+        sh = r.shoulder_right if side == "right" else r.shoulder_left
+        _signs(b, plan, s_t0, outer + sgn * (sh + 1.0))
+        dl_p = open_edge + sgn * _offset(ptype, p.face_gap)
+        dl_t = open_edge + sgn * _offset(ttype, p.face_gap)
+        b.device_line("merging_taper", Profile([(s_t0, outer + sgn * 0.3), (s_t1, dl_p)], ["linear"]), s_t0, s_t1, ptype,
+                      plan.taper_spacing, plan.L(Wc))
+        b.device_line("buffer", Profile.constant(dl_t), s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
+        b.device_line("work_space", Profile.constant(dl_t), s_b1, s_w1, ttype, plan.tangent_spacing)
+        b.device_line("downstream_taper", Profile([(s_w1, dl_p), (s_d1, outer + sgn * 0.3)], ["linear"]), s_w1, s_d1,
+                      ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
+        b.sign("end_sign", s_d1 + 20, outer + sgn * (sh + 1.0))
+        b.work_space_props(s_b1, s_w1, dl_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer + sgn * sh)
+        b.closed_area(s_t0, s_d1, Profile([(s_t0, outer), (s_t1, open_edge), (s_w1, open_edge), (s_d1, outer)],
+                                          ["linear"] * 3), Profile.constant(outer))
+        closed_ids, s_zone_end = [f"f{i}" for i in closed], s_d1
+        for i in closed:
+            b.corridor_lane(f"f{i}_up", Profile.constant(r.forward_centre(i)), s_route0, s_t0, w, [])
+            b.corridor_lane(f"f{i}_down", Profile.constant(r.forward_centre(i)), s_d1, s_end, w, [])
+    b.option("main", "LANEFOLLOW", Profile.constant(r.forward_centre(ego)), s_route0, s_end)
+    for i in range(n):
+        if n == 1 or i not in [int(x[1:]) for x in closed_ids if x.startswith("f")]:
+            b.corridor_lane(f"f{i}", Profile.constant(r.forward_centre(i)), s_route0, s_end, w, ["main"] if i == ego else [])
+    _lead(b, plan, "main")
+    p.extra.update(ego_lane=ego)
+    return _finish(plan, b, layout_id, index, "main", [(s_route0, "LANEFOLLOW")], s_route0, s_t0, s_zone_end,
+                   closed_ids, side, w)
+
+
+def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-42/43: right lane closed upstream of an exit, with a gap in the devices for exiting traffic."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    if ttype in M.LINE_DEVICES and ttype != "movable_barrier":
+        ttype = ttype  # barriers along the work space are fine; the gap is left open
+    right = n - 1
+    outer = r.forward_right_edge
+    open_edge = outer - w
+    s_t0 = plan.stations_start()
+    L = plan.L(w) * p.taper_factor
+    s_t1 = s_t0 + L
+    s_b1 = s_t1 + plan.buffer * 0.6
+    s_w1 = s_b1 + p.workspace_length
+    gap = max(70.0, 2.6 * plan.lane_change)
+    s_g1 = s_w1 + gap
+    s_exit = s_w1 + 0.55 * gap  # the ramp leaves the right lane inside the gap
+    ramp_len = float(rng.uniform(120, 160))
+    ramp_off = float(rng.uniform(18, 26))
+    s_w2 = s_g1 + float(rng.uniform(40, 80))  # closed right lane continues past the gap
+    s_d1 = s_w2 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_end = max(s_d1, s_exit + ramp_len) + float(rng.uniform(60, 90))
+    s_route0 = s_t0 - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
+    b = LayoutBuilder(ref, r, rng)
+    _lanes(b, r)
+    ramp = Profile([(s_exit, r.forward_centre(right)), (s_exit + ramp_len, r.forward_centre(right) + ramp_off)], ["smooth"])
+    b.add_lane("ramp", "ramp", 1, w, ramp, "solid_white", "solid_white", s0=s_exit, s1=ref.length,
+               speed_limit=r.zone_speed)
+    b.junctions = [M.Junction("exit", s_exit, ["ramp"])]
+    _signs(b, plan, s_t0, outer + r.shoulder_right + 1.0)
+    dl_p = open_edge + _offset(ptype, p.face_gap)
+    dl_t = open_edge + _offset(ttype, p.face_gap)
+    b.device_line("merging_taper", Profile([(s_t0, outer + 0.3), (s_t1, dl_p)], ["linear"]), s_t0, s_t1, ptype,
+                  plan.taper_spacing, plan.L(w))
+    b.device_line("buffer", Profile.constant(dl_t), s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
+    b.device_line("work_space", Profile.constant(dl_t), s_b1, s_w1, ttype, plan.tangent_spacing)
+    # after the gap: the lane line again, and the ramp's left edge (the gore)
+    b.device_line("work_space", Profile.constant(dl_p), s_g1, s_w2, ptype, plan.tangent_spacing)
+    gore = ramp.shifted(-(w / 2 + _offset(ptype, p.face_gap)))
+    s_gore0 = s_g1
+    b.device_line("work_space", gore, s_gore0, s_w2, ptype, plan.tangent_spacing)
+    b.device_line("downstream_taper", Profile([(s_w2, dl_p), (s_d1, outer + 0.3)], ["linear"]), s_w2, s_d1,
+                  ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
+    b.work_space_props(s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
+    b.closed_area(s_t0, s_w1, Profile([(s_t0, outer), (s_t1, open_edge)], ["linear"]), Profile.constant(outer))
+    b.closed_area(s_g1, s_d1, Profile([(s_w2, open_edge), (s_d1, outer)], ["linear"]),
+                  Profile([(s_g1, outer), (s_w2, outer)], ["linear"]))
+    through_lane = right - 1
+    d_through = r.forward_centre(through_lane)
+    start_lane = int(rng.integers(0, n - 1))
+    s_change = s_t0 - 10
+    base_knots = [(s_route0, r.forward_centre(start_lane))]
+    if start_lane != through_lane:
+        base_knots += [(s_change - plan.lane_change, r.forward_centre(start_lane)), (s_change, d_through)]
+    through = Profile(base_knots + [(s_end, d_through)], ["linear", "smooth", "linear"][:len(base_knots)] if start_lane != through_lane else ["linear"])
+    s_x0 = s_w1 + 0.12 * gap
+    exit_knots = base_knots + [(s_x0, d_through), (s_x0 + 0.42 * gap, r.forward_centre(right))]
+    exit_modes = (["linear", "smooth"] if start_lane != through_lane else []) + ["linear", "smooth"]
+    exit_prof = Profile(exit_knots, exit_modes)
+    s_grid = np.arange(s_route0, s_end + 0.25, 0.25)
+    d_exit = np.where(s_grid < s_exit, exit_prof(s_grid), np.maximum(exit_prof(s_grid), ramp(s_grid)))
+    exit_pts = ref.to_world(s_grid, d_exit)
+    b.option("through", "STRAIGHT", through, s_route0, s_end)
+    b.option("exit", "RIGHT", None, s_route0, s_end, points=exit_pts)
+    for i in range(n - 1):
+        b.corridor_lane(f"f{i}", Profile.constant(r.forward_centre(i)), s_route0, s_end, w,
+                        ["through", "exit"] if i == through_lane else [])
+    b.corridor_lane(f"f{right}_up", Profile.constant(r.forward_centre(right)), s_route0, s_t0, w, [])
+    b.corridor_lane(f"f{right}_gap", Profile.constant(r.forward_centre(right)), s_x0, s_exit + 10, w, ["exit"])
+    b.corridor_lane("ramp", ramp, s_exit, s_end, w, ["exit"])
+    b.corridor_lane(f"f{right}_down", Profile.constant(r.forward_centre(right)), s_d1, s_end, w, [])
+    chosen = "exit" if p.command == "RIGHT" else "through"
+    _lead(b, plan, chosen)
+    marks = [(s_route0, "LANEFOLLOW"), (s_w1 - 40, p.command), (s_exit + ramp_len, "LANEFOLLOW")]
+    if start_lane != through_lane:
+        marks += [(s_change - plan.lane_change, "CHANGELANERIGHT"), (s_change, "LANEFOLLOW")]
+    p.extra.update(start_lane=start_lane, exit_station=s_exit, gap_length=gap)
+    return _finish(plan, b, layout_id, index, chosen, marks, s_route0, s_t0, s_d1, [f"f{right}"], "right", w)
+
+
+def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
+    """TA-26 / gore: the work space splits the road into two branches; the command picks one."""
+    r, p, rng = plan.road, plan.p, plan.rng
+    n, w = r.lanes_per_direction, r.lane_width
+    ptype, ttype = _point_type(p, rng), _tangent_type(p)
+    if ttype in M.LINE_DEVICES:
+        ttype = "drum"
+    s_t0 = plan.stations_start()
+    s_split = s_t0 + 20.0
+    split_len = float(rng.uniform(70, 110))
+    sep = float(rng.uniform(10, 16))  # lateral separation added between the branches
+    s_sep = s_split + split_len
+    s_w1 = s_sep + p.workspace_length
+    s_end = s_w1 + float(rng.uniform(60, 100))
+    s_route0 = s_t0 - plan.approach
+    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
+    b = LayoutBuilder(ref, r, rng)
+    n_left = max(1, n // 2) if n > 1 else 1
+    left_ids = list(range(n_left)) if n > 1 else [0]
+    right_ids = list(range(n_left, n)) if n > 1 else [0]
+    gl = Profile([(s_split, 0.0), (s_sep, -sep / 2 - (w / 2 if n == 1 else 0))], ["smooth"])
+    gr = Profile([(s_split, 0.0), (s_sep, sep / 2 + (w / 2 if n == 1 else 0))], ["smooth"])
+    # approach lanes end at the split; branch lanes start there
+    for i in range(n):
+        b.add_lane(f"f{i}", "travel", 1, w, Profile.constant(r.forward_centre(i)),
+                   "solid_yellow" if i == 0 else "dashed_white", "solid_white" if i == n - 1 else "dashed_white",
+                   s0=0.0, s1=s_split)
+    bl = {i: gl.shifted(r.forward_centre(i)) for i in left_ids}
+    br = {i: gr.shifted(r.forward_centre(i)) for i in right_ids}
+    for i, prof in bl.items():
+        b.add_lane(f"L{i}", "branch", 1, w, prof, "solid_yellow" if i == 0 else "dashed_white",
+                   "solid_white" if i == left_ids[-1] else "dashed_white", s0=s_split, s1=ref.length)
+    for i, prof in br.items():
+        b.add_lane(f"R{i}", "branch", 1, w, prof, "solid_white" if i == right_ids[0] else "dashed_white",
+                   "solid_white" if i == right_ids[-1] else "dashed_white", s0=s_split, s1=ref.length)
+    if r.shoulder_right >= 1.0:
+        b.add_lane("shoulder_r", "shoulder", 1, r.shoulder_right,
+                   Profile.constant(r.forward_right_edge + r.shoulder_right / 2), "solid_white", "none", s1=s_split)
+    b.junctions = [M.Junction("fork", s_split, [f"L{i}" for i in left_ids] + [f"R{i}" for i in right_ids])]
+    _signs(b, plan, s_t0, r.forward_right_edge + r.shoulder_right + 1.0)
+    inner_l = bl[left_ids[-1]].shifted(w / 2 + _offset(ttype, p.face_gap))
+    inner_r = br[right_ids[0]].shifted(-(w / 2 + _offset(ttype, p.face_gap)))
+    s_grid = np.linspace(s_split, s_sep, 400)
+    s_nose = float(s_grid[np.argmax(inner_r(s_grid) - inner_l(s_grid) >= 0.4)])
+    s_nose = max(s_nose, s_split + 10)
+    d_nose = 0.5 * float(inner_l(np.array([s_nose]))[0] + inner_r(np.array([s_nose]))[0])
+    b.device_line("buffer", Profile.constant(d_nose), s_nose, s_nose, ptype, single=True)
+    b.device_line("work_space", inner_l, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
+    b.device_line("work_space", inner_r, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
+    b.work_space_props(s_sep, s_w1, float(inner_l(np.array([s_sep]))[0]) + M.DEVICE_SIZES[ttype][1] / 2,
+                       float(inner_r(np.array([s_sep]))[0]) - M.DEVICE_SIZES[ttype][1] / 2)
+    b.closed_area(s_nose, s_w1, inner_l, inner_r)
+    lane_l, lane_r = left_ids[-1], right_ids[0]
+    start_lane = lane_l if p.command == "LEFT" else lane_r
+    b.option("left", "LEFT", bl[lane_l], s_route0, s_end)
+    b.option("right", "RIGHT", br[lane_r], s_route0, s_end)
+    for i, prof in bl.items():
+        b.corridor_lane(f"L{i}", prof, s_route0, s_end, w, ["left"] if i == lane_l else [])
+    for i, prof in br.items():
+        b.corridor_lane(f"R{i}", prof, s_route0, s_end, w, ["right"] if i == lane_r else [])
+    chosen = "left" if p.command == "LEFT" else "right"
+    _lead(b, plan, chosen)
+    p.extra.update(start_lane=start_lane, split_station=s_split, branch_separation=sep)
+    marks = [(s_route0, "LANEFOLLOW"), (s_split - 60, p.command), (s_sep, "LANEFOLLOW")]
+    return _finish(plan, b, layout_id, index, chosen, marks, s_route0, s_t0, s_w1, [], "centre", sep)
+
+
+RECIPES = {
+    "lane_closure_merge": lane_closure_merge,
+    "lane_shift_return": lane_shift_return,
+    "merge_detour_return": merge_detour_return,
+    "straight_within_lane": straight_within_lane,
+    "open_lane_straight": open_lane_straight,
+    "exit_ramp": exit_ramp,
+    "fork": fork,
+}
+
+
+def build_layout(town: str, family: str, seed: int, *, layout_id: str | None = None, index: int = 0,
+                 device_type: str | None = None, overrides: dict | None = None) -> M.Layout:
+    """One layout of `family` on a road of `town`'s style, fully determined by `seed` (and overrides)."""
+    if device_type is not None and device_type not in M.DEVICE_TYPES:
+        raise InputError("recipe parameters", "device_type",
+                         f"unknown value {device_type!r} (allowed: {', '.join(M.DEVICE_TYPES)})")
+    plan = _Plan(town, family, int(seed), dict(overrides or {}), device_type)
+    return RECIPES[family](plan, layout_id or f"{town}_{family}_{seed}", index)

@@ -1,0 +1,161 @@
+"""Bench2Drive route XML: write the 228-route file, read it back, parse route subsets like "0-11,40"."""
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+from wzbench.errors import InputError
+from wzbench.scenarios import model as M
+
+WAYPOINT_STEP = 2  # every 2nd dense (1 m) route point goes into the XML
+WEATHER_FIELDS = ("cloudiness", "precipitation", "precipitation_deposits", "wetness", "wind_intensity",
+                  "sun_azimuth_angle", "sun_altitude_angle", "fog_density")
+
+
+@dataclass
+class RouteEntry:
+    route_id: int
+    town: str
+    layout_id: str
+    weather_id: str
+    weather: dict[str, float]
+    waypoints: np.ndarray  # (N, 3) x, y, z as written
+    trigger: tuple[float, float, float, float]  # x, y, z, yaw_deg
+
+
+def route_id_for(layout_index: int, weather_id: str) -> int:
+    return 3 * layout_index + M.WEATHER_IDS.index(weather_id)
+
+
+def _fmt(v: float) -> str:
+    r = round(float(v), 3)
+    return f"{0.0 if r == 0 else r:.3f}"
+
+
+def routes_to_xml(layouts: list[M.Layout]) -> str:
+    root = ET.Element("routes")
+    for layout in sorted(layouts, key=lambda lay: lay.index):
+        wps = np.asarray(layout.route.waypoints)
+        keep = list(range(0, len(wps), WAYPOINT_STEP))
+        if keep[-1] != len(wps) - 1:
+            keep.append(len(wps) - 1)
+        for weather_id in M.WEATHER_IDS:
+            route = ET.SubElement(root, "route", id=str(route_id_for(layout.index, weather_id)), town=layout.town)
+            weathers = ET.SubElement(route, "weathers")
+            for pct in ("0", "100"):
+                attrs = {"route_percentage": pct}
+                attrs.update({k: _fmt(M.WEATHERS[weather_id][k]) for k in WEATHER_FIELDS})
+                ET.SubElement(weathers, "weather", attrs)
+            wp = ET.SubElement(route, "waypoints")
+            for i in keep:
+                ET.SubElement(wp, "position", x=_fmt(wps[i, 0]), y=_fmt(wps[i, 1]), z="0.000")
+            scenarios = ET.SubElement(route, "scenarios")
+            sc = ET.SubElement(scenarios, "scenario", name=f"WorkZone_{layout.index}", type="WorkZone")
+            tx, ty, tyaw = layout.route.trigger
+            ET.SubElement(sc, "trigger_point", x=_fmt(tx), y=_fmt(ty), z="0.000", yaw=_fmt(tyaw))
+            ET.SubElement(sc, "layout", value=layout.layout_id)
+            ET.SubElement(sc, "weather_id", value=weather_id)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def parse_subset(subset: str | None, available: list[int], source: str = "--route-ids") -> list[int]:
+    """'0-11,40' -> [0..11, 40]; every id must exist in `available`."""
+    if subset is None or str(subset).strip() in ("", "all"):
+        return list(available)
+    have = set(available)
+    out: list[int] = []
+    for part in str(subset).split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(x) for x in part.split("-", 1))
+                if b < a:
+                    raise ValueError
+                ids = list(range(a, b + 1))
+            else:
+                ids = [int(part)]
+        except ValueError:
+            raise InputError(source, part or "<empty>", "expected ids and ranges like '0-11,40'") from None
+        missing = [i for i in ids if i not in have]
+        if missing:
+            raise InputError(source, str(missing[0]),
+                             f"route id does not exist (available: {min(available)}-{max(available)})")
+        out += [i for i in ids if i not in out]
+    return out
+
+
+def _float_attr(el, name: str, source: str, where: str) -> float:
+    v = el.get(name)
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise InputError(source, f"{where}.{name}", f"expected a number, got {v!r}") from None
+    if not np.isfinite(f):
+        raise InputError(source, f"{where}.{name}", f"expected a finite number, got {v!r}")
+    return f
+
+
+def load_routes(xml_path: str | os.PathLike, subset: str | None = None) -> list[RouteEntry]:
+    """Read a Bench2Drive-style route file (optionally a subset of route ids) with strict checks."""
+    source = str(xml_path)
+    try:
+        tree = ET.parse(xml_path)
+    except FileNotFoundError:
+        raise InputError(source, "<file>", "route file not found") from None
+    except (ET.ParseError, OSError) as exc:
+        raise InputError(source, "<xml>", f"not a readable route XML ({exc})") from None
+    root = tree.getroot()
+    if root.tag != "routes":
+        raise InputError(source, "<root>", f"expected <routes>, got <{root.tag}>")
+    entries: dict[int, RouteEntry] = {}
+    for el in root.findall("route"):
+        rid_text = el.get("id")
+        try:
+            rid = int(rid_text)
+        except (TypeError, ValueError):
+            raise InputError(source, "route.id", f"expected an integer, got {rid_text!r}") from None
+        where = f"route {rid}"
+        if rid in entries:
+            raise InputError(source, f"{where}.id", "duplicate route id")
+        town = el.get("town")
+        if town not in M.TOWNS:
+            raise InputError(source, f"{where}.town", f"unknown town {town!r} (allowed: {', '.join(M.TOWNS)})")
+        ws = el.findall("weathers/weather")
+        if not ws:
+            raise InputError(source, f"{where}.weathers", "at least one <weather> is required")
+        weather = {k: _float_attr(ws[0], k, source, f"{where}.weather") for k in WEATHER_FIELDS}
+        pos = el.findall("waypoints/position")
+        if len(pos) < 2:
+            raise InputError(source, f"{where}.waypoints", "at least two <position> elements are required")
+        wps = np.array([[_float_attr(p, a, source, f"{where}.position") for a in ("x", "y", "z")] for p in pos])
+        sc = el.find("scenarios/scenario[@type='WorkZone']")
+        if sc is None:
+            raise InputError(source, f"{where}.scenarios", "a <scenario type=\"WorkZone\"> is required")
+        lay = sc.find("layout")
+        if lay is None or not lay.get("value"):
+            raise InputError(source, f"{where}.scenario.layout", "missing layout value")
+        tp = sc.find("trigger_point")
+        if tp is None:
+            raise InputError(source, f"{where}.scenario.trigger_point", "missing trigger point")
+        trig = tuple(_float_attr(tp, a, source, f"{where}.trigger_point") for a in ("x", "y", "z", "yaw"))
+        wid_el = sc.find("weather_id")
+        weather_id = wid_el.get("value") if wid_el is not None else _match_weather(weather)
+        if weather_id not in M.WEATHER_IDS:
+            raise InputError(source, f"{where}.weather_id",
+                             f"unknown value {weather_id!r} (allowed: {', '.join(M.WEATHER_IDS)})")
+        entries[rid] = RouteEntry(rid, town, lay.get("value"), weather_id, weather, wps, trig)
+    if not entries:
+        raise InputError(source, "<routes>", "no <route> elements")
+    ids = parse_subset(subset, sorted(entries), source=f"{source}: subset")
+    return [entries[i] for i in ids]
+
+
+def _match_weather(weather: dict[str, float]) -> str | None:
+    for wid, params in M.WEATHERS.items():
+        if all(abs(weather[k] - params[k]) < 1e-6 for k in WEATHER_FIELDS):
+            return wid
+    return None
