@@ -113,3 +113,40 @@ def points_in_polygon(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
         xint = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
     crossings = cond & (x < xint)
     return (crossings.sum(axis=1) % 2) == 1
+
+
+def rect_axes(yaw) -> np.ndarray:
+    """Unit edge directions (..., 2, 2) of oriented rectangles: [forward, right]."""
+    yaw = np.asarray(yaw, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)], axis=-2)
+
+
+def obb_overlap_depth(x: float, y: float, c: float, s: float, hl: float, hw: float, bx, by, bc, bs, bhl,
+                      bhw) -> np.ndarray:
+    """Separating-axis penetration depth of one oriented box A against N oriented boxes B.
+
+    A: centre (x, y), heading cosine/sine (c, s), half length / half width. B: arrays of the same. Returns
+    (N,) depths: > 0 where the boxes overlap (the smallest interval overlap over the four edge normals),
+    <= 0 where separated (then -depth is at most the gap). Uses only products, sums and abs, so evaluating a
+    subset of B gives bit-identical values to the whole set (broad-phase culling cannot change a result).
+    """
+    dx, dy = bx - x, by - y
+    # |cos| between the four axes: A forward (c, s), A right (-s, c), B forward (bc, bs), B right (-bs, bc)
+    ff = np.abs(c * bc + s * bs)  # A.fwd . B.fwd == A.right . B.right
+    fr = np.abs(-c * bs + s * bc)  # A.fwd . B.right == A.right . B.fwd (in absolute value)
+    d1 = hl + bhl * ff + bhw * fr - np.abs(dx * c + dy * s)
+    d2 = hw + bhl * fr + bhw * ff - np.abs(-dx * s + dy * c)
+    d3 = bhl + hl * ff + hw * fr - np.abs(dx * bc + dy * bs)
+    d4 = bhw + hl * fr + hw * ff - np.abs(-dx * bs + dy * bc)
+    return np.minimum(np.minimum(d1, d2), np.minimum(d3, d4))
+
+
+def closest_point_on_rects(px: float, py: float, x, y, yaw, length, width) -> np.ndarray:
+    """Closest point (N, 2) of each oriented rectangle to the point (px, py) (the point itself if inside)."""
+    x, y, yaw, length, width = (np.asarray(v, dtype=float) for v in (x, y, yaw, length, width))
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = px - x, py - y
+    lx = np.clip(dx * c + dy * s, -length / 2, length / 2)
+    ly = np.clip(-dx * s + dy * c, -width / 2, width / 2)
+    return np.stack([x + lx * c - ly * s, y + lx * s + ly * c], axis=-1)

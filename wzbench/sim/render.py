@@ -1,0 +1,158 @@
+"""Top-down rendering with pygame on an offscreen surface (never SDL's "dummy" driver: it renders black).
+
+World to screen: screen x = (x - cx) / mpp + W / 2, screen y = (y - cy) / mpp + H / 2, so +y points down
+the image and a vehicle heading +x has its right side (+y) below it, as seen from above.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+import pygame  # noqa: E402
+
+from wzbench import geometry as G  # noqa: E402
+
+BG = (112, 132, 96)
+ASPHALT = (64, 64, 68)
+SHOULDER = (86, 86, 90)
+CLOSED = (150, 60, 50)
+WHITE = (235, 235, 235)
+YELLOW = (240, 200, 40)
+ROUTE = (60, 200, 230)
+EGO = (40, 220, 90)
+TRAFFIC = (70, 120, 230)
+COLOURS = {
+    "traffic_cone": (255, 120, 0),
+    "drum": (255, 80, 20),
+    "type3_barricade": (250, 250, 250),
+    "fence_panel": (70, 110, 200),
+    "movable_barrier": (250, 210, 0),
+    "vertical_panel": (255, 160, 40),
+    "jersey_barrier": (185, 185, 180),
+    "fshape_barrier": (205, 200, 190),
+    "constant_slope_barrier": (160, 160, 150),
+    "work_vehicle": (250, 190, 20),
+    "worker": (190, 255, 40),
+    "parked_car": (120, 80, 160),
+    "sign": (255, 60, 200),
+}
+KNOCKED = (110, 60, 30)
+
+
+def _to_px(pts: np.ndarray, cx: float, cy: float, mpp: float, w: int, h: int) -> np.ndarray:
+    return np.column_stack([(pts[:, 0] - cx) / mpp + w / 2, (pts[:, 1] - cy) / mpp + h / 2])
+
+
+def _lane_geometry(world):
+    """Cached per-lane polylines: strip polygon, left and right edges, line types."""
+    cache = getattr(world, "_render_cache", None)
+    if cache is not None:
+        return cache
+    lanes = []
+    for ln in world.layout.road.lanes:
+        pts = G.resample(ln.centre, 1.0)
+        if len(pts) < 2:
+            continue
+        hd = G.headings(pts)
+        nrm = np.column_stack([-np.sin(hd), np.cos(hd)])
+        left = pts - 0.5 * ln.width * nrm
+        right = pts + 0.5 * ln.width * nrm
+        lanes.append((ln, left, right))
+    world._render_cache = lanes
+    return lanes
+
+
+def _dashed(surf, pts_px, colour, width, dash=10.0, gap=10.0):
+    s = G.cumulative_length(pts_px)
+    if s[-1] <= 0:
+        return
+    period = dash + gap
+    t = 0.0
+    while t < s[-1]:
+        t1 = min(t + dash, s[-1])
+        a = np.array([np.interp(t, s, pts_px[:, 0]), np.interp(t, s, pts_px[:, 1])])
+        b = np.array([np.interp(t1, s, pts_px[:, 0]), np.interp(t1, s, pts_px[:, 1])])
+        pygame.draw.line(surf, colour, a, b, width)
+        t += period
+
+
+def _line(surf, pts_px, kind, mpp):
+    w = max(1, int(round(0.15 / mpp)))
+    if kind == "none":
+        return
+    if kind == "dashed_white":
+        _dashed(surf, pts_px, WHITE, w, dash=3.0 / mpp, gap=9.0 / mpp)
+    elif kind == "solid_white":
+        pygame.draw.lines(surf, WHITE, False, pts_px, w)
+    elif kind == "solid_yellow":
+        pygame.draw.lines(surf, YELLOW, False, pts_px, w)
+    elif kind == "double_yellow":
+        d = G.headings(pts_px)
+        off = np.column_stack([-np.sin(d), np.cos(d)]) * max(1.0, 0.15 / mpp)
+        pygame.draw.lines(surf, YELLOW, False, pts_px - off, w)
+        pygame.draw.lines(surf, YELLOW, False, pts_px + off, w)
+
+
+def _rects(surf, xy, yaw, length, width, colours, cx, cy, mpp, w, h, outline=None):
+    corners = G.rect_corners(xy[:, 0], xy[:, 1], yaw, length, width)
+    for k in range(len(xy)):
+        px = _to_px(corners[k], cx, cy, mpp, w, h)
+        if px[:, 0].max() < 0 or px[:, 0].min() > w or px[:, 1].max() < 0 or px[:, 1].min() > h:
+            continue
+        col = colours[k] if isinstance(colours, list) else colours
+        if (px.max(axis=0) - px.min(axis=0)).max() < 2.0:  # smaller than 2 px: a dot
+            pygame.draw.circle(surf, col, px.mean(axis=0), 1)
+        else:
+            pygame.draw.polygon(surf, col, px)
+            if outline is not None:
+                pygame.draw.polygon(surf, outline, px, 1)
+
+
+def render_topdown(world, width_px: int = 640, height_px: int = 480, metres_per_px: float = 0.25,
+                   centre_xy=None) -> np.ndarray:
+    """(H, W, 3) uint8 picture of the world: lanes, closed area, route, devices, props, traffic, ego."""
+    if not pygame.get_init():
+        pygame.init()
+    w, h, mpp = int(width_px), int(height_px), float(metres_per_px)
+    if centre_xy is None:
+        cx, cy = world.ego.x, world.ego.y
+    else:
+        cx, cy = float(centre_xy[0]), float(centre_xy[1])
+    surf = pygame.Surface((w, h))
+    surf.fill(BG)
+    lanes = _lane_geometry(world)
+    for ln, left, right in lanes:
+        poly = _to_px(np.vstack([left, right[::-1]]), cx, cy, mpp, w, h)
+        pygame.draw.polygon(surf, SHOULDER if ln.kind == "shoulder" else ASPHALT, poly)
+    if len(world.closed_area) >= 3:
+        pygame.draw.polygon(surf, CLOSED, _to_px(world.closed_area, cx, cy, mpp, w, h), max(1, int(0.3 / mpp)))
+    for ln, left, right in lanes:
+        _line(surf, _to_px(left, cx, cy, mpp, w, h), ln.left_line, mpp)
+        _line(surf, _to_px(right, cx, cy, mpp, w, h), ln.right_line, mpp)
+    route = _to_px(world.route_xy, cx, cy, mpp, w, h)
+    pygame.draw.lines(surf, ROUTE, False, route, max(1, int(round(0.25 / mpp))))
+    for arr in (world.devices, world.props):
+        if len(arr):
+            cols = [KNOCKED if kn else COLOURS.get(str(t), (255, 0, 255)) for t, kn in zip(arr.types, arr.knocked)]
+            _rects(surf, arr.xy, arr.yaw, arr.length, arr.width, cols, cx, cy, mpp, w, h)
+    tr = world.traffic
+    if tr:
+        _rects(surf, np.array([[v.x, v.y] for v in tr]), np.array([v.yaw for v in tr]),
+               np.array([v.length for v in tr]), np.array([v.width for v in tr]), TRAFFIC, cx, cy, mpp, w, h,
+               outline=(20, 20, 20))
+    e = world.ego
+    _rects(surf, np.array([[e.x, e.y]]), np.array([e.yaw]), np.array([e.length]), np.array([e.width]), EGO,
+           cx, cy, mpp, w, h, outline=(20, 20, 20))
+    # heading tick on the ego's nose
+    nose = np.array([[e.x + 0.5 * e.length * math.cos(e.yaw), e.y + 0.5 * e.length * math.sin(e.yaw)]])
+    pygame.draw.circle(surf, (255, 255, 255), _to_px(nose, cx, cy, mpp, w, h)[0], max(1, int(0.4 / mpp)))
+    return np.ascontiguousarray(pygame.surfarray.array3d(surf).transpose(1, 0, 2))
+
+
+def save_png(image: np.ndarray, path) -> None:
+    surf = pygame.surfarray.make_surface(np.ascontiguousarray(image.transpose(1, 0, 2)))
+    pygame.image.save(surf, str(path))
