@@ -29,14 +29,79 @@ def _edges(centre: np.ndarray, width: float):
     return centre - n * width / 2, centre + n * width / 2  # left, right (n points to the left for +x travel)
 
 
+class _Straighten:
+    """World -> road frame (station s, offset d) through the layout's reference line."""
+
+    def __init__(self, layout: M.Layout):
+        from scipy.spatial import cKDTree
+
+        from wzbench.scenarios.frenet import ReferenceLine
+
+        ref = ReferenceLine(layout.road.reference, layout.road.origin)
+        self.s = np.arange(0.0, ref.length, 0.25)
+        x, y, self.yaw = ref.pose(self.s)
+        self.xy = np.column_stack([x, y])
+        self.tree = cKDTree(self.xy)
+
+    def __call__(self, pts) -> np.ndarray:
+        pts = np.atleast_2d(np.asarray(pts, dtype=float))[:, :2]
+        _, i = self.tree.query(pts)
+        rel = pts - self.xy[i]
+        c, sn = np.cos(self.yaw[i]), np.sin(self.yaw[i])
+        return np.column_stack([self.s[i] + rel[:, 0] * c + rel[:, 1] * sn, -rel[:, 0] * sn + rel[:, 1] * c])
+
+
+def _straight_panel(ax, layout: M.Layout) -> None:
+    """The zone in road coordinates, lateral scale exaggerated, so tapers and spacing can be read."""
+    to_sd = _Straighten(layout)
+    for lane in layout.road.lanes:
+        sd = to_sd(lane.centre)
+        ax.fill_between(sd[:, 0], sd[:, 1] - lane.width / 2, sd[:, 1] + lane.width / 2,
+                        color="#5a5a5a" if lane.kind == "shoulder" else "#3a3a3a", linewidth=0, zorder=1)
+        for line, off in ((lane.left_line, -lane.width / 2), (lane.right_line, lane.width / 2)):
+            if line in LINE_STYLES:
+                colour, ls = LINE_STYLES[line]
+                sign = 1 if lane.direction > 0 else -1
+                ax.plot(sd[:, 0], sd[:, 1] + sign * off, color=colour, linestyle=ls, linewidth=0.6, zorder=2)
+    ca = to_sd(layout.work_zone.closed_area)
+    ax.fill(ca[:, 0], ca[:, 1], color="#ff8c00", alpha=0.25, zorder=2)
+    colours = ["#00e5ff", "#ff4da6"]
+    for k, opt in enumerate(layout.trajectory_options):
+        sd = to_sd(opt.points)
+        ax.plot(sd[:, 0], sd[:, 1], color=colours[k % 2], linewidth=1.0, linestyle="--", zorder=4)
+    for d in layout.devices:
+        (s, dd), = to_sd([[d.x, d.y]])
+        ax.plot(s, dd, "s", color=DEVICE_COLOURS[d.type], markersize=2.2, markeredgewidth=0.2,
+                markeredgecolor="black", zorder=7)
+    for p in layout.props:
+        (s, dd), = to_sd([[p.x, p.y]])
+        ax.plot(s, dd, "o" if p.kind == "worker" else "s", color=PROP_COLOURS[p.kind], markersize=3, zorder=7)
+    for el in layout.work_zone.elements:
+        if el.kind in ("advance_sign", "end_sign"):
+            continue
+        ax.axvline(el.s_start, color="white", linewidth=0.3, alpha=0.4, zorder=3)
+    rs = to_sd(layout.route.waypoints)
+    ax.set_xlim(rs[0, 0] - 10, rs[-1, 0] + 10)
+    lo = min(rs[:, 1].min(), min(to_sd(lane.centre)[:, 1].min() for lane in layout.road.lanes)) - 3
+    hi = max(rs[:, 1].max(), max(to_sd(lane.centre)[:, 1].max() for lane in layout.road.lanes)) + 3
+    ax.set_ylim(hi, lo)
+    ax.set_facecolor("#6b8e4e")
+    ax.set_xlabel("station s along the road (m)", fontsize=7)
+    ax.set_ylabel("offset d (m, right +)", fontsize=7)
+    ax.set_title("road frame (lateral scale exaggerated): tapers, buffer, work space", fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
 def render_atlas(layout: M.Layout, path: str | Path, dpi: int = 110) -> None:
     route = as_points(layout.route.waypoints)
     lo, hi = route.min(axis=0) - 30, route.max(axis=0) + 30
     span = hi - lo
     aspect = span[1] / max(span[0], 1e-6)
     width_in = 14.0
-    height_in = float(np.clip(width_in * aspect, 3.5, 14.0))
-    fig, ax = plt.subplots(figsize=(width_in, height_in + 1.0))
+    height_in = float(np.clip(width_in * aspect, 3.0, 9.0))
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(width_in, height_in + 4.5),
+                                  gridspec_kw={"height_ratios": [height_in, 3.5]})
+    _straight_panel(ax2, layout)
     ax.set_facecolor("#6b8e4e")
     polys, lines = [], []
     for lane in layout.road.lanes:

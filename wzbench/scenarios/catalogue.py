@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from wzbench.errors import InputError
 from wzbench.scenarios import model as M
 from wzbench.scenarios.layout_io import atomic_write_text, layout_to_json
 from wzbench.scenarios.recipes import build_layout
@@ -46,17 +47,17 @@ def build_catalogue_layouts(base_seed: int | None = None) -> list[M.Layout]:
 
     The device type of layout k cycles through the nine types so that all of them appear.
     """
-    from wzbench.scenarios.validate import validate_layout  # local: validate imports the catalogue plan
-
     layouts = []
     for index, (town, family, k) in enumerate(catalogue_plan()):
         device_type = M.DEVICE_TYPES[(index * 4) % len(M.DEVICE_TYPES)]
         for attempt in range(MAX_ATTEMPTS):
             seed = layout_seed(index, attempt) if base_seed is None else base_seed * 100_000 + index * 100 + attempt
-            layout = build_layout(town, family, seed, layout_id=f"{town}_{family}_{k:02d}", index=index,
-                                  device_type=device_type)
-            if not validate_layout(layout):
+            try:
+                layout = build_layout(town, family, seed, layout_id=f"{town}_{family}_{k:02d}", index=index,
+                                      device_type=device_type)
                 break
+            except InputError:
+                continue
         else:
             raise RuntimeError(f"no valid draw for {town} {family} {k} in {MAX_ATTEMPTS} attempts")
         layouts.append(layout)

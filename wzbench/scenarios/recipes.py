@@ -747,10 +747,22 @@ RECIPES = {
 
 
 def build_layout(town: str, family: str, seed: int, *, layout_id: str | None = None, index: int = 0,
-                 device_type: str | None = None, overrides: dict | None = None) -> M.Layout:
-    """One layout of `family` on a road of `town`'s style, fully determined by `seed` (and overrides)."""
+                 device_type: str | None = None, overrides: dict | None = None, validate: bool = True) -> M.Layout:
+    """One layout of `family` on a road of `town`'s style, fully determined by `seed` (and overrides).
+
+    With `validate` (default) a draw that breaks a rule is refused with an InputError naming the first
+    violation, so a caller gets either a valid layout or a clear refusal.
+    """
     if device_type is not None and device_type not in M.DEVICE_TYPES:
         raise InputError("recipe parameters", "device_type",
                          f"unknown value {device_type!r} (allowed: {', '.join(M.DEVICE_TYPES)})")
     plan = _Plan(town, family, int(seed), dict(overrides or {}), device_type)
-    return RECIPES[family](plan, layout_id or f"{town}_{family}_{seed}", index)
+    layout = RECIPES[family](plan, layout_id or f"{town}_{family}_{seed}", index)
+    if validate:
+        from wzbench.scenarios.validate import validate_layout
+
+        problems = validate_layout(layout)
+        if problems:
+            raise InputError("recipe parameters", "seed",
+                             f"draw {seed} violates the rules ({len(problems)}): {problems[0]}")
+    return layout
