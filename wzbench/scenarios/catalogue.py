@@ -78,3 +78,21 @@ def write_catalogue(out_dir: str | Path, layouts: list[M.Layout], atlas: bool = 
         (out / "atlas").mkdir(parents=True, exist_ok=True)
         for layout in layouts:
             render_atlas(layout, out / "atlas" / f"{layout.layout_id}.png")
+
+
+def counts_markdown(layouts: list[M.Layout]) -> str:
+    """Per-town x per-family layout counts and per-device-type counts, as Markdown tables."""
+    fams = list(M.FAMILIES)
+    lines = ["| town | " + " | ".join(fams) + " | layouts | routes |", "|---" * (len(fams) + 3) + "|"]
+    for town in M.TOWNS:
+        row = [sum(1 for lay in layouts if lay.town == town and lay.family == f) for f in fams]
+        n = sum(row)
+        lines.append(f"| {town} | " + " | ".join(str(v) for v in row) + f" | {n} | {3 * n} |")
+    tot = [sum(1 for lay in layouts if lay.family == f) for f in fams]
+    lines.append("| **all** | " + " | ".join(str(v) for v in tot) + f" | {len(layouts)} | {3 * len(layouts)} |")
+    lines += ["", "| device type | layouts using it | devices placed |", "|---|---|---|"]
+    for dtype in M.DEVICE_TYPES:
+        using = sum(1 for lay in layouts if any(d.type == dtype for d in lay.devices))
+        placed = sum(1 for lay in layouts for d in lay.devices if d.type == dtype)
+        lines.append(f"| {dtype} | {using} | {placed} |")
+    return "\n".join(lines)

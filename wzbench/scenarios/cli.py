@@ -22,6 +22,17 @@ def add_parser(subparsers) -> None:
     v.add_argument("paths", nargs="*", help="layout JSON files, folders of them, or route XML files "
                                             "(default: scenarios/layouts and scenarios/workzoneplan228.xml)")
     v.set_defaults(func=cmd_validate)
+    c = sub.add_parser("stats", help="print per-town / per-family / per-device counts (Markdown)")
+    c.add_argument("--layouts", default=str(DEFAULT_DIR / "layouts"))
+    c.set_defaults(func=cmd_stats)
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    from wzbench.scenarios.catalogue import counts_markdown
+
+    jsons, _ = _collect([args.layouts])
+    print(counts_markdown([load_layout(p) for p in jsons]))
+    return 0
 
 
 def cmd_build(args: argparse.Namespace) -> int:

@@ -416,6 +416,8 @@ def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     line = Profile.constant(d_close)
     b.device_line("buffer", line, s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
     b.device_line("work_space", line, s_b1, s_w1, ttype, plan.tangent_spacing)
+    if p.device_type == "type3_barricade":
+        b.barricades_across("work_space", s_b1 - 1.0, d_close + 0.9, outer - 0.4)
     b.device_line("downstream_taper", Profile([(s_w1, d_close), (s_d1, outer + 0.3)], ["linear"]), s_w1, s_d1,
                   ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
     b.sign("end_sign", s_back + 20.0, outer + r.shoulder_right + 1.0)
@@ -566,6 +568,8 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
                       plan.taper_spacing, plan.L(Wc))
         b.device_line("buffer", Profile.constant(dl_t), s_t1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
         b.device_line("work_space", Profile.constant(dl_t), s_b1, s_w1, ttype, plan.tangent_spacing)
+        if p.device_type == "type3_barricade":
+            b.barricades_across("work_space", s_b1 - 1.0, open_edge + sgn * 0.9, outer - sgn * 0.4)
         b.device_line("downstream_taper", Profile([(s_w1, dl_p), (s_d1, outer + sgn * 0.3)], ["linear"]), s_w1, s_d1,
                       ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
         b.sign("end_sign", s_d1 + 20, outer + sgn * (sh + 1.0))
