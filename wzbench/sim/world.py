@@ -286,6 +286,7 @@ class World:
         step_traffic(self._traffic, (EGO_KEY, x0, y0, v0, yaw0, V.LENGTH, V.WIDTH), DT)
 
         tick = self.tick + 1
+        frac = 1.0  # fraction of the proposed ego motion actually driven (< 1 after a crash)
         touching: dict[int, list] = {}  # object index or traffic id -> [impulse, x, y]
 
         # ---- ego vs blocking / pedestrian objects (separating axes), crash stop
@@ -312,6 +313,7 @@ class World:
                         hi = mid
                     else:
                         lo = mid
+                frac = lo
                 x1, y1, yaw1 = V.arc_pose(x0, y0, yaw0, beta, ds, lo)
                 v1 = 0.0
                 d1 = self._depth(x1, y1, yaw1, cand)
@@ -339,14 +341,29 @@ class World:
                     continue
                 do = self._depth_rect(x0, y0, yaw0, snap[8], snap[9], snap[10], tv.length, tv.width)
                 imp = 0.0
-                if dn > max(do, 0.0) + 1e-9:  # crash: both stop where they were
+                if dn > max(do, 0.0) + 1e-9:  # a crash
                     closing = math.hypot(v0 * math.cos(yaw0) - snap[2] * math.cos(snap[10]),
                                          v0 * math.sin(yaw0) - snap[2] * math.sin(snap[10]))
                     imp = REDUCED_MASS_TRAFFIC * closing
-                    x1, y1, yaw1, v1 = x0, y0, yaw0, 0.0
-                    (tv.path, tv.s, _sp, tv.offset0, tv.lc_s0, tv.lc_len, tv.target, tv.merged, tv.x, tv.y,
-                     tv.yaw, tv.active) = snap
-                    tv.speed = 0.0
+                    ds_ = self._depth_rect(x0, y0, yaw0, tv.x, tv.y, tv.yaw, tv.length, tv.width)
+                    if ds_ > max(do, 0.0) + 1e-9:  # the traffic car drove into the ego: it stops where it was
+                        (tv.path, tv.s, _sp, tv.offset0, tv.lc_s0, tv.lc_len, tv.target, tv.merged, tv.x, tv.y,
+                         tv.yaw, tv.active) = snap
+                        tv.speed = 0.0
+                    ref = max(do, 0.0) + 1e-9
+                    lo, hi = 0.0, 1.0
+                    for _ in range(12):  # the ego stops at the first touching point along its arc
+                        mid = 0.5 * (lo + hi)
+                        xm, ym, am = V.arc_pose(x0, y0, yaw0, beta, ds, mid)
+                        if self._depth_rect(xm, ym, am, tv.x, tv.y, tv.yaw, tv.length, tv.width) > ref:
+                            hi = mid
+                        else:
+                            lo = mid
+                    if self._depth_rect(x0, y0, yaw0, tv.x, tv.y, tv.yaw, tv.length, tv.width) > ref:
+                        lo = 0.0
+                    frac = min(frac, lo)
+                    x1, y1, yaw1 = V.arc_pose(x0, y0, yaw0, beta, ds, frac)
+                    v1 = 0.0
                 cx, cy = G.closest_point_on_rects(x1, y1, tv.x, tv.y, tv.yaw, tv.length, tv.width)
                 touching[tv.vehicle_id + 10 ** 9] = [imp, float(cx), float(cy)]
 
