@@ -1,0 +1,38 @@
+"""Privileged expert (MAP track): pure pursuit on the layout's trajectory option for the route command, a speed
+profile that respects the posted work-zone speed and the path's curvature, and a safe gap to traffic ahead."""
+from __future__ import annotations
+
+from agents.control import PathFollower, follow_speed, lead_on_path, speed_control, speed_profile
+from wzbench.agent import (GROUND_TRUTH, MAP, SPEEDOMETER, BaseAgent, SensorSpec, posted_speed_limits,
+                           route_option)
+from wzbench.control import Control
+
+
+class ExpertAgent(BaseAgent):
+    track = MAP
+
+    def sensors(self):
+        return [SensorSpec(GROUND_TRUTH, "gt"), SensorSpec(SPEEDOMETER, "speed")]
+
+    def setup(self, plan, config):
+        super().setup(plan, config)
+        self.follower = None
+        self.v_ref = None
+
+    def _prepare(self, layout) -> None:
+        points = route_option(layout).points
+        self.follower = PathFollower(points)
+        self.v_ref = speed_profile(points, posted_speed_limits(layout, points))
+
+    def run_step(self, obs, timestamp):
+        gt = obs["gt"][1]
+        if self.follower is None:
+            self._prepare(gt.layout)
+        ego = gt.ego
+        steer = self.follower.steer(ego.x, ego.y, ego.yaw, ego.speed)
+        v_target = float(self.v_ref[self.follower.index])
+        lead = lead_on_path(self.follower, gt.traffic)
+        if lead is not None:
+            v_target = min(v_target, follow_speed(*lead))
+        c = speed_control(ego.speed, v_target)
+        return Control(throttle=c.throttle, steer=steer, brake=c.brake)

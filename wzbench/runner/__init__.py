@@ -1,0 +1,1 @@
+"""Closed-loop runner: tick loop, criteria, scores, records, executors (spec/closed-loop-metrics.md)."""

@@ -1,0 +1,88 @@
+"""`wzbench run`: the benchmark command. `add_run_parser(subparsers)` plugs it into the main CLI.
+
+Bad input (unknown agent, missing route file, bad subset, bad arguments) ends with one line on stderr naming
+the file / field / allowed values and exit code 2; results already written are never touched by it.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from wzbench.errors import InputError
+from wzbench.runner import criteria as C
+
+ROUTES_DEFAULT = "scenarios/workzoneplan228.xml"
+
+
+def _one_line_error(parser: argparse.ArgumentParser):
+    def error(message: str):
+        print(f"{parser.prog}: {message}", file=sys.stderr)
+        sys.exit(2)
+
+    return error
+
+
+def add_run_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "run", help="run an agent over the route set and score it (Bench2Drive / leaderboard 2.0 protocol)",
+        description="Run an agent over work-zone routes; writes results.json (leaderboard checkpoint layout), "
+                    "routes.csv and summary.json under --out after every route.")
+    p.add_argument("--agent", required=True,
+                   help="registered name (expert, map_follower, bfpp_cam, ...) or path/to/file.py:ClassName")
+    p.add_argument("--routes", default=ROUTES_DEFAULT, help=f"Bench2Drive route XML (default {ROUTES_DEFAULT})")
+    p.add_argument("--route-ids", default=None, help="subset of route ids and ranges, e.g. '0-11,40' (default: all)")
+    p.add_argument("--out", default=None, help="output folder (default results/<agent>)")
+    p.add_argument("--repetitions", type=int, default=1, help="runs per route, each with its own recorded seed")
+    p.add_argument("--seed", type=int, default=0, help="base seed; route seeds are derived from it")
+    p.add_argument("--workers", type=int, default=1,
+                   help="parallel worker processes (default 1; 0 = run in this process without isolation)")
+    p.add_argument("--executor", default="local", help="local (process pool) or ray")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --executor ray; default: local Ray)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue --out/results.json: skip recorded routes, re-run `Simulation crashed` ones")
+    p.add_argument("--videos", default="none", help="top-down GIF per route: none, failed or all")
+    p.add_argument("--tick-cap", type=int, default=C.DEFAULT_TICK_CAP,
+                   help=f"hard cap on ticks per route (default {C.DEFAULT_TICK_CAP} = 200 s, `Failed - TickRuntime`)")
+    p.add_argument("--agent-config", default=None, help="JSON file whose object is passed to the agent's setup()")
+    p.add_argument("--agent-timeout", type=float, default=60.0, help="seconds one run_step may take (default 60)")
+    p.add_argument("--setup-timeout", type=float, default=300.0, help="seconds the agent's set-up may take")
+    p.add_argument("--stall-timeout", type=float, default=120.0,
+                   help="seconds without simulator progress before a worker is killed (Simulation crashed)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.error = _one_line_error(p)
+    p.set_defaults(func=run_command)
+    return p
+
+
+def run_command(args) -> int:
+    from wzbench.runner.run import RunOptions, run_benchmark
+
+    opts = RunOptions(agent=args.agent, routes=args.routes, out=args.out, route_ids=args.route_ids,
+                      repetitions=args.repetitions, seed=args.seed, workers=args.workers, executor=args.executor,
+                      address=args.address, resume=args.resume, videos=args.videos, tick_cap=args.tick_cap,
+                      agent_config=args.agent_config, agent_timeout=args.agent_timeout,
+                      setup_timeout=args.setup_timeout, stall_timeout=args.stall_timeout,
+                      progress=not args.no_progress)
+    _summary, code = run_benchmark(opts)
+    return code
+
+
+def main(argv=None) -> int:
+    """Stand-alone entry (python -m wzbench.runner.cli run ...); wzbench.cli wires the same parser."""
+    parser = argparse.ArgumentParser(prog="wzbench")
+    parser.error = _one_line_error(parser)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_run_parser(sub)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"wzbench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("wzbench: interrupted; rerun with --resume to continue", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

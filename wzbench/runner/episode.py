@@ -1,0 +1,343 @@
+"""One route, start to end: compile the world, set the agent up, tick at 20 Hz, evaluate, build the record.
+
+Faults are attributed by where they happen: anything raised by the agent (constructor, sensors(), setup(),
+run_step(), an invalid Control, or a call that overruns its time limit) is the agent's; anything raised by the
+simulator or the harness is `Simulation crashed`, which the executors re-run under the same seed.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import signal
+import struct
+import threading
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from wzbench.agent import (AgentSpec, SensorError, make_route_plan, track_of, validate_sensors)
+from wzbench.control import Control
+from wzbench.errors import AgentFault
+from wzbench.runner import criteria as C
+from wzbench.runner.observe import Observer
+from wzbench.runner.route import LaneIndex, RouteGeometry
+from wzbench.runner.scoring import make_record
+from wzbench.runner.workzone import WorkZoneMetrics
+
+DT = 0.05
+TICK_HZ = 20.0
+VIDEO_EVERY = 10  # ticks between video frames (2 Hz)
+VIDEO_MAX_FRAMES = 300
+VIDEO_PX = 192
+VIDEO_MPP = 0.35
+
+# phases published to the parent's watchdog
+PHASE_IDLE, PHASE_SIM, PHASE_SETUP, PHASE_AGENT = 0.0, 1.0, 2.0, 3.0
+
+
+@dataclass
+class RouteTask:
+    """Everything a worker needs to run one (route, repetition); plain data, picklable."""
+
+    route_id: int
+    repetition: int
+    seed: int
+    layout_path: str
+    scenario_name: str
+    town: str
+    weather_id: str
+    weather: dict
+    agent: AgentSpec
+    agent_config: dict = field(default_factory=dict)
+    tick_cap: int = C.DEFAULT_TICK_CAP
+    agent_timeout: float = 60.0  # s per run_step
+    setup_timeout: float = 300.0  # s for construction + sensors() + setup()
+    videos: str = "none"  # none | failed | all
+    video_dir: str | None = None
+    layout_id: str = ""
+    family: str = ""
+    device_type: str = ""
+    attempt: int = 1
+
+    @property
+    def key(self) -> str:
+        return f"RouteScenario_{self.route_id}_rep{self.repetition}"
+
+
+class AgentTimeout(BaseException):
+    """Raised inside an agent call that overran its limit (BaseException: agents cannot swallow it)."""
+
+
+class Heartbeat:
+    """Phase and progress published to a watchdog (shared memory in a pool worker, no-op otherwise)."""
+
+    def __init__(self, shared=None):
+        self.shared = shared  # RawArray('d', 4): phase, phase start, last beat, tick
+
+    def phase(self, p: float) -> None:
+        if self.shared is not None:
+            now = time.monotonic()
+            self.shared[0], self.shared[1], self.shared[2] = p, now, now
+
+    def beat(self, tick: int) -> None:
+        if self.shared is not None:
+            self.shared[2] = time.monotonic()
+            self.shared[3] = tick
+
+
+class _Limit:
+    """Wall-clock limit on an agent call via SIGALRM (main thread only; elsewhere the parent watchdog acts)."""
+
+    def __init__(self):
+        self.usable = threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
+        self._old = None
+
+    def __enter__(self):
+        if self.usable:
+            self._old = signal.signal(signal.SIGALRM, self._fire)
+        return self
+
+    def __exit__(self, *exc):
+        if self.usable:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self._old or signal.SIG_DFL)
+
+    @staticmethod
+    def _fire(signum, frame):
+        raise AgentTimeout()
+
+    def call(self, seconds: float, fn, *args):
+        if not self.usable or not seconds or seconds <= 0:
+            return fn(*args)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            return fn(*args)
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+
+
+def _fault_text(exc: BaseException) -> str:
+    if isinstance(exc, AgentTimeout):
+        return "timed out"
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
+    return f"{type(exc).__name__}: {exc}{where}"[:500]
+
+
+def _as_control(value) -> Control:
+    if isinstance(value, Control):
+        return value.validated()
+    raise AgentFault(f"run_step must return wzbench.control.Control, got {type(value).__name__}")
+
+
+class TrajectoryHash:
+    """sha256 over every tick's ego state and applied control (float64, little endian), then the world hash."""
+
+    _fmt = struct.Struct("<q7d")
+
+    def __init__(self):
+        self.h = hashlib.sha256()
+
+    def update(self, tick: int, ego, control: Control) -> None:
+        self.h.update(self._fmt.pack(tick, ego.x, ego.y, ego.yaw, ego.speed, control.throttle, control.steer,
+                                     control.brake))
+
+    def finish(self, world_hash: str | None) -> str:
+        if world_hash:
+            self.h.update(world_hash.encode())
+        return self.h.hexdigest()
+
+
+def fault_record(task: RouteTask, reason: str, fault: str, route_length: float = 0.0,
+                 duration_system: float = 0.0) -> dict:
+    """Record for a route that produced no drive at all (set-up failure, crash before the first tick, watchdog)."""
+    return make_record(route_id=task.route_id, repetition=task.repetition, scenario_name=task.scenario_name,
+                       weather_id=task.weather_id, town=task.town, infractions={}, rc=0.0, outside_pct=0.0,
+                       target_reached=False, failure=reason, route_length=route_length, duration_game=0.0,
+                       duration_system=duration_system, extras=_extras(task, {}, None, 0.0, 0, fault, None))
+
+
+def _extras(task: RouteTask, work_zone: dict, traj_hash: str | None, outside_pct: float, ticks: int, fault: str,
+            video: str | None, track: str | None = None) -> dict:
+    return {
+        "layout_id": task.layout_id,
+        "family": task.family,
+        "device_type": task.device_type,
+        "repetition": task.repetition,
+        "seed": task.seed,
+        "track": track,
+        "ticks": ticks,
+        "outside_route_lanes_pct": round(outside_pct, 3),
+        "work_zone": work_zone,
+        "fault": fault,
+        "attempts": task.attempt,
+        "video": video,
+        "trajectory_hash": traj_hash,
+    }
+
+
+def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict, dict]:
+    """Run one route; returns (record, info) where info = {"sensors": [types], "track": str}."""
+    from wzbench import sim
+    from wzbench.scenarios.layout_io import load_layout
+
+    hb = heartbeat or Heartbeat()
+    wall0 = time.perf_counter()
+    info: dict = {"sensors": [], "track": None}
+    hb.phase(PHASE_SIM)
+    try:
+        layout = load_layout(task.layout_path)
+        world = sim.compile(layout, task.seed, weather=task.weather_id)
+        route = RouteGeometry.from_layout(layout)
+        lanes = LaneIndex.from_layout(layout)
+        evaluator = C.Evaluator(route, lanes, task.tick_cap)
+        zone = WorkZoneMetrics(layout, route, world.devices, lambda: world.devices)
+        plan = make_route_plan(layout.route.waypoints, layout.route.commands)
+    except Exception as exc:  # harness / simulator fault
+        return fault_record(task, C.SIM_CRASHED, _fault_text(exc), duration_system=time.perf_counter() - wall0), info
+
+    limit = _Limit()
+    agent = None
+    with limit:
+        # ---- set-up: construct, sensors, setup -------------------------------------------------------------
+        hb.phase(PHASE_SETUP)
+        reason, fault = None, ""
+        t_setup = time.perf_counter()
+        remaining = lambda: max(0.001, task.setup_timeout - (time.perf_counter() - t_setup))  # noqa: E731
+        try:
+            cls = task.agent.load_class()
+            agent = limit.call(remaining(), cls)
+            track = track_of(agent)
+            info["track"] = track
+            raw_specs = limit.call(remaining(), agent.sensors)
+            try:
+                specs = validate_sensors(raw_specs, track)
+            except SensorError as exc:
+                reason, fault = C.SENSORS_INVALID, str(exc)
+                specs = []
+            info["sensors"] = [s.type for s in specs]
+            if reason is None:
+                config = dict(task.agent_config)
+                config.setdefault("seed", task.seed)
+                config.setdefault("route_id", task.route_id)
+                config.setdefault("weather_id", task.weather_id)
+                limit.call(remaining(), agent.setup, plan, config)
+                hz = float(getattr(agent, "decision_hz", TICK_HZ) or TICK_HZ)
+                if not (math.isfinite(hz) and 0 < hz <= TICK_HZ):
+                    raise ValueError(f"decision_hz must be in (0, {TICK_HZ:g}], got {hz!r}")
+                every = max(1, int(round(TICK_HZ / hz)))
+        except AgentTimeout:
+            reason, fault = C.AGENT_SETUP, f"set-up took longer than {task.setup_timeout:g} s"
+        except Exception as exc:
+            reason, fault = C.AGENT_SETUP, _fault_text(exc)
+        if reason is None:
+            hb.phase(PHASE_SIM)
+            try:
+                observer = Observer(specs, world, layout, task.weather, task.seed)
+            except SensorError as exc:
+                reason, fault = C.SENSORS_INVALID, str(exc)
+            except Exception as exc:
+                reason, fault = C.SIM_CRASHED, _fault_text(exc)
+        if reason is not None:
+            _destroy(agent, limit, task)
+            rec = fault_record(task, reason, fault, route.length, time.perf_counter() - wall0)
+            rec["track"] = info["track"]
+            return rec, info
+
+        # ---- tick loop --------------------------------------------------------------------------------------
+        hasher = TrajectoryHash()
+        frames: deque | None = deque(maxlen=VIDEO_MAX_FRAMES) if task.videos in ("failed", "all") else None
+        control = Control()
+        tick = 0
+        while True:
+            if tick % every == 0:
+                hb.phase(PHASE_SIM)
+                try:
+                    obs = observer.observe(tick, tick * DT)
+                except Exception as exc:
+                    evaluator.abort(C.SIM_CRASHED)
+                    fault = _fault_text(exc)
+                    break
+                hb.phase(PHASE_AGENT)
+                try:
+                    control = _as_control(limit.call(task.agent_timeout, agent.run_step, obs, tick * DT))
+                except AgentTimeout:
+                    evaluator.abort(C.AGENT_CRASHED)
+                    fault = f"run_step took longer than {task.agent_timeout:g} s"
+                    break
+                except Exception as exc:
+                    evaluator.abort(C.AGENT_CRASHED)
+                    fault = _fault_text(exc)
+                    break
+                hb.phase(PHASE_SIM)
+            try:
+                events = world.step(control)
+                tick += 1
+                ego = world.ego
+                hasher.update(tick, ego, control)
+                x, y, yaw, speed = ego.x, ego.y, ego.yaw, ego.speed
+                done = evaluator.step(tick, tick * DT, x, y, yaw, speed, events)
+                zone.update(DT, x, y, yaw, speed, evaluator.moved, evaluator.completion.index, events,
+                            ego.length, ego.width)
+                if frames is not None and (tick % VIDEO_EVERY == 0 or done):
+                    frames.append(world.render_topdown(VIDEO_PX, VIDEO_PX, VIDEO_MPP, (x, y)))
+            except Exception as exc:
+                evaluator.abort(C.SIM_CRASHED)
+                fault = _fault_text(exc)
+                break
+            hb.beat(tick)
+            if done:
+                break
+        hb.phase(PHASE_SIM)
+        destroy_fault = _destroy(agent, limit, task)
+
+    try:
+        world_hash = world.state_hash()
+    except Exception:
+        world_hash = None
+    target = evaluator.completion.completed
+    infractions = evaluator.infractions()
+    video = None
+    failed = not target
+    if frames and (task.videos == "all" or (task.videos == "failed" and failed)) and task.video_dir:
+        try:
+            video = write_gif(list(frames), Path(task.video_dir) / f"{task.key}.gif")
+        except Exception as exc:  # a video is a convenience; never lose the record for it
+            fault = (fault + "; " if fault else "") + f"video: {_fault_text(exc)}"
+    if destroy_fault:
+        fault = (fault + "; " if fault else "") + f"destroy(): {destroy_fault}"
+    extras = _extras(task, zone.result(), hasher.finish(world_hash), evaluator.outside.percentage, tick, fault,
+                     video, info["track"])
+    rec = make_record(route_id=task.route_id, repetition=task.repetition, scenario_name=task.scenario_name,
+                      weather_id=task.weather_id, town=task.town, infractions=infractions,
+                      rc=evaluator.completion.percentage, outside_pct=evaluator.outside.percentage,
+                      target_reached=target, failure=None if target else evaluator.failure,
+                      route_length=route.length, duration_game=tick * DT,
+                      duration_system=time.perf_counter() - wall0, extras=extras)
+    return rec, info
+
+
+def _destroy(agent, limit: _Limit, task: RouteTask) -> str:
+    if agent is None or not hasattr(agent, "destroy"):
+        return ""
+    try:
+        limit.call(task.setup_timeout, agent.destroy)
+    except AgentTimeout:
+        return "timed out"
+    except Exception as exc:
+        return _fault_text(exc)
+    return ""
+
+
+def write_gif(frames, path: Path) -> str:
+    """Top-down frames -> animated GIF (10 frames per second of playback); returns the file name."""
+    from PIL import Image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.fromarray(f[..., :3]).convert("P", palette=Image.ADAPTIVE, colors=64) for f in frames]
+    tmp = path.with_suffix(".gif.tmp")
+    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
+    tmp.replace(path)
+    return f"videos/{path.name}"

@@ -1,0 +1,62 @@
+"""Builds the agent's Observation from the world for the sensors it asked for.
+
+Speedometer, IMU, GNSS and the privileged ground truth come from the ego state here; cameras and LiDARs are
+rendered by ``wzbench.sensors`` (``Renderer(specs, layout, weather, seed).render(world) -> {id: array}``), which
+is imported only when an agent asks for one.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wzbench.agent import (CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, SPEEDOMETER, GroundTruth, Observation,
+                           SensorError, SensorSpec, compass_from_yaw, xy_to_gnss)
+from wzbench.geometry import wrap_angle
+
+GRAVITY = 9.81
+
+
+class Observer:
+    def __init__(self, specs: list[SensorSpec], world, layout, weather: dict, seed: int):
+        self.specs = specs
+        self.world = world
+        self.ground_truth = GroundTruth(layout, world)
+        rendered = [s for s in specs if s.type in (CAMERA, LIDAR)]
+        self.renderer = None
+        if rendered:
+            try:
+                from wzbench.sensors import Renderer
+            except ImportError as exc:
+                raise SensorError(f"camera / LiDAR sensors need wzbench.sensors, which is not available ({exc})")
+            self.renderer = Renderer(rendered, layout=layout, weather=weather, seed=seed)
+        self._prev_yaw: float | None = None
+        self._prev_time: float | None = None
+
+    def observe(self, frame: int, timestamp: float) -> Observation:
+        ego = self.world.ego
+        data: dict = {}
+        images = self.renderer.render(self.world) if self.renderer is not None else {}
+        yaw_rate = 0.0
+        if self._prev_yaw is not None and timestamp > self._prev_time:
+            yaw_rate = float(wrap_angle(ego.yaw - self._prev_yaw)) / (timestamp - self._prev_time)
+        self._prev_yaw, self._prev_time = ego.yaw, timestamp
+        for spec in self.specs:
+            t = spec.type
+            if t == SPEEDOMETER:
+                value = {"speed": float(ego.speed)}
+            elif t == IMU:
+                value = np.array([ego.accel, ego.speed * yaw_rate, GRAVITY, 0.0, 0.0, yaw_rate,
+                                  compass_from_yaw(ego.yaw)], dtype=np.float64)
+            elif t == GNSS:
+                fx, fy = math.cos(ego.yaw), math.sin(ego.yaw)
+                x = ego.x + spec.x * fx - spec.y * fy
+                y = ego.y + spec.x * fy + spec.y * fx
+                value = xy_to_gnss([[x, y]])[0]
+                value[2] = spec.z
+            elif t == GROUND_TRUTH:
+                value = self.ground_truth
+            else:
+                value = images[spec.id]
+            data[spec.id] = (frame, value)
+        return Observation(frame, timestamp, data)

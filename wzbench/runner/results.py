@@ -1,0 +1,183 @@
+"""The run's files under --out: results.json (leaderboard checkpoint layout), routes.csv, summary.json.
+
+All three are rewritten atomically (temporary file + rename) after every route, from the records held here, so
+a run killed at any moment leaves complete files behind and `--resume` continues from them.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from wzbench import PROTOCOL, __version__
+from wzbench.errors import InputError
+from wzbench.runner import scoring as S
+from wzbench.scenarios.layout_io import atomic_write_text
+
+RESULTS = "results.json"
+ROUTES_CSV = "routes.csv"
+SUMMARY = "summary.json"
+# header fields that must match for --resume to continue a file
+RESUME_FIELDS = ("protocol", "agent", "routes_file", "repetitions", "base_seed", "tick_cap")
+CSV_COLUMNS = ("route_id", "repetition", "layout_id", "town", "family", "device_type", "weather", "driving_score",
+               "route_completion", "infraction_penalty", "status", "success", "perfect", "collisions_layout",
+               "collisions_vehicle", "collisions_pedestrian", "device_strikes", "device_strikes_by_type",
+               "outside_route_lanes_pct", "time_in_closed_area", "zone_mean_speed", "zone_speed_limit",
+               "min_device_clearance", "duration_game", "duration_system", "trajectory_hash", "seed", "attempts",
+               "video")
+
+
+class ResultsStore:
+    """Records keyed by route id + repetition ("RouteScenario_7_rep0"), in schedule order.
+
+    `schedule`: one dict per scheduled (route, repetition), in order, with at least `route_id` (the key),
+    `weather_id`, `town_name`, `family`, `device_type`.
+    """
+
+    def __init__(self, out_dir: str | Path, header: dict, schedule: list[dict], resume: bool):
+        self.out = Path(out_dir)
+        self.header = dict(header)
+        self.schedule = schedule
+        self.order = {s["route_id"]: i for i, s in enumerate(schedule)}
+        self.records: dict[str, dict] = {}
+        self.sensors: list[str] = []
+        path = self.out / RESULTS
+        if path.exists():
+            if not resume:
+                raise InputError(str(path), "<file>", "results already exist; pass --resume to continue them "
+                                 "or choose another --out")
+            self._load(path)
+
+    def _load(self, path: Path) -> None:
+        try:
+            data = json.loads(path.read_text())
+            records = data["_checkpoint"]["records"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise InputError(str(path), "_checkpoint.records", f"cannot resume from this file ({exc})") from None
+        for name in RESUME_FIELDS:
+            if data.get(name) != self.header.get(name):
+                raise InputError(str(path), name, f"was {data.get(name)!r}, this run has {self.header.get(name)!r}; "
+                                 "resume with the same settings or choose another --out")
+        for rec in records:
+            key = rec.get("route_id")
+            if key not in self.order:
+                raise InputError(str(path), f"records[{rec.get('index')}].route_id",
+                                 f"{key} is not scheduled in this run; resume with a schedule that includes it")
+            self.records[key] = rec
+        self.sensors = list(data.get("sensors") or [])
+        if not self.header.get("track"):
+            self.header["track"] = data.get("track")
+
+    # ------------------------------------------------------------------------------------------------- state
+    def done_keys(self) -> set[str]:
+        """Routes that need no (re-)run: everything recorded except `Simulation crashed`."""
+        return {k for k, r in self.records.items() if not S.is_crashed(r)}
+
+    def ordered(self) -> list[dict]:
+        return [self.records[s["route_id"]] for s in self.schedule if s["route_id"] in self.records]
+
+    def add(self, record: dict, sensors: list[str] | None = None, track: str | None = None) -> None:
+        record["index"] = self.order[record["route_id"]]
+        self.records[record["route_id"]] = record
+        if sensors and not self.sensors:
+            self.sensors = list(sensors)
+        if track and not self.header.get("track"):
+            self.header["track"] = track
+        self.write()
+
+    # ------------------------------------------------------------------------------------------------ files
+    def results_json(self) -> dict:
+        records = self.ordered()
+        total = len(self.schedule)
+        complete = len(records) == total
+        status = S.entry_status(records, total)
+        g = S.global_record(records, total) if complete else {}
+        doc = {
+            "_checkpoint": {"global_record": g, "progress": [len(records), total], "records": records},
+            "entry_status": status,
+            "eligible": S.ELIGIBLE[status],
+            "sensors": self.sensors,
+            "values": S.leaderboard_values(g) if complete else [],
+            "labels": list(S.LABELS) if complete else [],
+            "protocol": PROTOCOL,
+            "wzbench_version": __version__,
+        }
+        doc.update({k: v for k, v in self.header.items() if k != "protocol"})
+        return doc
+
+    def summary_json(self) -> dict:
+        out = {"protocol": PROTOCOL, "agent": self.header.get("agent"), "track": self.header.get("track")}
+        out.update(S.summary(self.ordered(), self.schedule))
+        return out
+
+    def routes_csv(self) -> str:
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        for rec in self.ordered():
+            w.writerow([_csv_value(rec, c) for c in CSV_COLUMNS])
+        return buf.getvalue()
+
+    def write(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.out / RESULTS, json.dumps(self.results_json(), indent=2) + "\n")
+        atomic_write_text(self.out / ROUTES_CSV, self.routes_csv())
+        atomic_write_text(self.out / SUMMARY, json.dumps(self.summary_json(), indent=2) + "\n")
+
+
+def _csv_value(rec: dict, col: str):
+    wz = rec.get("work_zone") or {}
+    inf = rec["infractions"]
+    if col == "route_id":
+        return S.parse_route_key(rec["route_id"])[0]
+    if col == "town":
+        return rec["town_name"]
+    if col == "weather":
+        return rec["weather_id"]
+    if col == "driving_score":
+        return rec["scores"]["score_composed"]
+    if col == "route_completion":
+        return rec["scores"]["score_route"]
+    if col == "infraction_penalty":
+        return rec["scores"]["score_penalty"]
+    if col == "success":
+        return int(S.is_success(rec))
+    if col == "perfect":
+        return int(S.is_perfect(rec))
+    if col.startswith("collisions_"):
+        return len(inf[col])
+    if col == "device_strikes":
+        return wz.get("devices_struck", 0)
+    if col == "device_strikes_by_type":
+        return ";".join(f"{t}:{n}" for t, n in (wz.get("device_strikes") or {}).items())
+    if col in ("time_in_closed_area", "zone_mean_speed", "zone_speed_limit", "min_device_clearance"):
+        v = wz.get(col)
+        return "" if v is None else v
+    if col in ("duration_game", "duration_system"):
+        return rec["meta"][col]
+    v = rec.get(col)
+    return "" if v is None else v
+
+
+# --------------------------------------------------------------------------------------------- the table
+def format_table(summary: dict) -> str:
+    """Overall, per weather, per town, per family and per device type: one line each."""
+    head = f"{'group':<28}{'routes':>7}{'DS':>8}{'RC':>8}{'IP':>7}{'SR%':>7}{'Perf%':>7}{'coll':>6}" \
+           f"{'strikes':>8}{'miss':>6}{'crash':>6}"
+    lines = [head, "-" * len(head)]
+
+    def row(name: str, b: dict) -> str:
+        return (f"{name:<28}{b['routes']:>7}{b['driving_score']:>8.2f}{b['route_completion']:>8.2f}"
+                f"{b['infraction_penalty']:>7.3f}{b['success_rate']:>7.1f}{b['perfect_rate']:>7.1f}"
+                f"{b['collisions']:>6}{b['device_strikes']:>8}{b['missing']:>6}{b['crashed']:>6}")
+
+    lines.append(row("overall", summary))
+    for name, _field in S.BREAKDOWNS:
+        groups = summary.get(f"by_{name}", {})
+        if not groups:
+            continue
+        lines.append(f"-- by {name}")
+        for g, b in groups.items():
+            lines.append(row(f"  {g}", b))
+    return "\n".join(lines)

@@ -1,0 +1,210 @@
+"""A benchmark run: schedule (route, repetition) pairs, execute them, persist after every route, summarise.
+
+Resume is keyed by route id + repetition (never by position): a resumed run skips every recorded route except
+`Simulation crashed` ones. A `Simulation crashed` route is re-run up to MAX_RERUNS times under the same seed
+before its record is stored, so a run killed mid-retry and resumed ends with the same file as an uninterrupted
+run.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from wzbench import PROTOCOL
+from wzbench.agent import AgentSpec, resolve_agent
+from wzbench.errors import InputError
+from wzbench.runner import criteria as C
+from wzbench.runner import scoring as S
+from wzbench.runner.episode import RouteTask
+from wzbench.runner.executor import InProcessExecutor, LocalPoolExecutor, RayExecutor, Watchdog
+from wzbench.runner.results import ResultsStore, format_table
+
+MAX_RERUNS = 2  # extra attempts for `Simulation crashed`
+
+
+@dataclass
+class RunOptions:
+    agent: str
+    routes: str = "scenarios/workzoneplan228.xml"
+    out: str | None = None
+    route_ids: str | None = None
+    repetitions: int = 1
+    seed: int = 0
+    workers: int = 1
+    executor: str = "local"
+    address: str | None = None
+    resume: bool = False
+    videos: str = "none"
+    tick_cap: int = C.DEFAULT_TICK_CAP
+    agent_config: str | None = None  # path to a JSON object passed to setup()
+    agent_timeout: float = 60.0
+    setup_timeout: float = 300.0
+    stall_timeout: float = 120.0
+    progress: bool = True
+    layouts_dir: str | None = None  # default: <routes dir>/layouts
+    extra_config: dict = field(default_factory=dict)
+
+
+def derive_seed(base: int, route_id: int, repetition: int) -> int:
+    """Deterministic, distinct per (route, repetition): first 31 bits of sha256('wzbench-v1/base/route/rep')."""
+    digest = hashlib.sha256(f"{PROTOCOL}/{base}/{route_id}/{repetition}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+def _check_options(o: RunOptions) -> None:
+    if o.repetitions < 1:
+        raise InputError("--repetitions", str(o.repetitions), "must be >= 1")
+    if o.workers < 0:
+        raise InputError("--workers", str(o.workers), "must be >= 0 (0 = run in this process)")
+    if o.tick_cap < 1:
+        raise InputError("--tick-cap", str(o.tick_cap), "must be >= 1")
+    for name in ("agent_timeout", "setup_timeout", "stall_timeout"):
+        v = getattr(o, name)
+        if not v > 0:
+            raise InputError(f"--{name.replace('_', '-')}", str(v), "must be > 0 seconds")
+    if o.executor not in ("local", "ray"):
+        raise InputError("--executor", o.executor, "unknown executor (allowed: local, ray)")
+    if o.videos not in ("none", "failed", "all"):
+        raise InputError("--videos", o.videos, "unknown value (allowed: none, failed, all)")
+    if o.executor == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise InputError("--executor", "ray", "Ray is not installed (pip install 'wzbench[ray]')") from None
+
+
+def _agent_config(path: str | None) -> dict:
+    if not path:
+        return {}
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(path, "<file>", f"cannot read agent config ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(path, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise InputError(path, "<root>", "the agent config must be a JSON object")
+    return data
+
+
+def _layout_meta(path: Path, routes_file: str, route_id: int) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(routes_file, f"route {route_id}.layout", f"layout file {path} not found") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(str(path), "<file>", f"cannot read layout ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(str(path), "<root>", "expected a JSON object")
+    return {"family": str(data.get("family", "")), "device_type": str(data.get("device_type", "")),
+            "index": data.get("index")}
+
+
+def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], list[dict]]:
+    from wzbench.scenarios.routes_xml import load_routes
+
+    entries = load_routes(o.routes, o.route_ids)
+    layouts_dir = Path(o.layouts_dir) if o.layouts_dir else Path(o.routes).parent / "layouts"
+    config = {**agent.config(_agent_config(o.agent_config)), **o.extra_config}
+    meta_cache: dict[str, dict] = {}
+    tasks, schedule = [], []
+    video_dir = str(Path(o.out) / "videos") if o.out else None
+    for e in entries:
+        path = layouts_dir / f"{e.layout_id}.json"
+        meta = meta_cache.get(e.layout_id)
+        if meta is None:
+            meta = meta_cache[e.layout_id] = _layout_meta(path, o.routes, e.route_id)
+        index = meta["index"] if isinstance(meta["index"], int) else e.route_id // 3
+        for rep in range(o.repetitions):
+            task = RouteTask(route_id=e.route_id, repetition=rep, seed=derive_seed(o.seed, e.route_id, rep),
+                             layout_path=str(path), scenario_name=f"WorkZone_{index}", town=e.town,
+                             weather_id=e.weather_id, weather=dict(e.weather), agent=agent, agent_config=config,
+                             tick_cap=o.tick_cap, agent_timeout=o.agent_timeout, setup_timeout=o.setup_timeout,
+                             videos=o.videos, video_dir=video_dir, layout_id=e.layout_id, family=meta["family"],
+                             device_type=meta["device_type"])
+            tasks.append(task)
+            schedule.append({"route_id": task.key, "weather_id": e.weather_id, "town_name": e.town,
+                             "family": meta["family"], "device_type": meta["device_type"]})
+    return tasks, schedule
+
+
+def _default_out(agent_name: str) -> str:
+    stem = agent_name.rpartition(":")[2] if ":" in agent_name else agent_name
+    return str(Path("results") / stem)
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool):
+        self.bar = None
+        if enabled and total:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="route", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+
+    def line(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stdout)
+        else:
+            print(text, flush=True)
+
+    def step(self) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_benchmark(o: RunOptions) -> tuple[dict, int]:
+    """Run (or resume) a benchmark; returns (summary, exit code: 0, or 1 when the coverage gate fails)."""
+    _check_options(o)
+    agent = resolve_agent(o.agent)
+    if not Path(o.routes).is_file():
+        raise InputError(o.routes, "<file>", "route file not found")
+    o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
+    tasks, schedule = build_schedule(o, agent)
+    header = {"protocol": PROTOCOL, "agent": o.agent, "track": None, "routes_file": str(o.routes),
+              "route_ids": o.route_ids or "all", "repetitions": o.repetitions, "base_seed": o.seed,
+              "tick_cap": o.tick_cap, "scheduled": len(schedule)}
+    store = ResultsStore(o.out, header, schedule, resume=o.resume)
+    done = store.done_keys()
+    todo = [t for t in tasks if t.key not in done]
+    store.write()
+
+    progress = _Progress(len(todo), o.progress)
+
+    def on_done(task: RouteTask, record: dict, info: dict):
+        if S.is_crashed(record) and task.attempt <= MAX_RERUNS:
+            progress.line(f"{task.key:<26} {record['status']} ({record.get('fault', '')}); "
+                          f"re-running with the same seed ({task.attempt + 1}/{MAX_RERUNS + 1})")
+            return dataclasses.replace(task, attempt=task.attempt + 1)
+        store.add(record, info.get("sensors"), info.get("track"))
+        progress.step()
+        sc = record["scores"]
+        progress.line(f"{task.key:<26} {record['status']:<40} DS {sc['score_composed']:6.2f}  "
+                      f"RC {sc['score_route']:6.2f}  {record['meta']['duration_system']:6.1f}s")
+        return None
+
+    watchdog = Watchdog(setup=o.setup_timeout, agent=o.agent_timeout, stall=o.stall_timeout)
+    if o.executor == "ray":
+        executor = RayExecutor(max(1, o.workers), o.address, watchdog)
+    elif o.workers == 0:
+        executor = InProcessExecutor(watchdog)
+    else:
+        executor = LocalPoolExecutor(o.workers, watchdog)
+    try:
+        executor.run(todo, on_done)
+    finally:
+        progress.close()
+    summary = store.summary_json()
+    print(format_table(summary))
+    gap = summary["missing"] + summary["crashed"]
+    print(f"coverage: {summary['routes'] - gap}/{summary['routes']} routes evaluated"
+          + (f", {summary['missing']} missing and {summary['crashed']} crashed (each counted as 0 in the means)"
+             if gap else "") + f"; results in {o.out}/")
+    return summary, (1 if gap else 0)

@@ -1,0 +1,270 @@
+"""Scores, statuses and records exactly as Bench2Drive writes them (spec/closed-loop-metrics.md sec. 3-5).
+
+Pure functions over plain dicts: a route record is built once per route from the criteria's outcome; the global
+record, the 15 leaderboard values and the wzbench summary are recomputed from all records whenever the results
+file is rewritten.
+"""
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+ROUND_SCORE = 6
+ROUND_META = 3
+
+# Bench2Drive's infraction keys, in its RouteRecord order (PENALTY_NAME_DICT values, then route_timeout).
+INFRACTION_KEYS = (
+    "collisions_layout",
+    "collisions_pedestrian",
+    "collisions_vehicle",
+    "red_light",
+    "stop_infraction",
+    "outside_route_lanes",
+    "min_speed_infractions",
+    "yield_emergency_vehicle_infractions",
+    "scenario_timeouts",
+    "route_dev",
+    "vehicle_blocked",
+    "route_timeout",
+)
+PENALTY_PER_OCCURRENCE = {
+    "collisions_pedestrian": 0.50,
+    "collisions_vehicle": 0.60,
+    "collisions_layout": 0.65,
+    "red_light": 0.70,
+    "stop_infraction": 0.80,
+    "scenario_timeouts": 0.70,
+    "yield_emergency_vehicle_infractions": 0.70,
+}
+# Bench2Drive's RouteRecord keys, in order; wzbench's additions follow them.
+RECORD_KEYS = ("index", "route_id", "scenario_name", "weather_id", "save_name", "status", "num_infractions",
+               "infractions", "scores", "meta", "town_name")
+GLOBAL_KEYS = ("index", "route_id", "status", "infractions", "scores_mean", "scores_std_dev", "meta")
+LABELS = (
+    "Avg. driving score",
+    "Avg. route completion",
+    "Avg. infraction penalty",
+    "Collisions with pedestrians",
+    "Collisions with vehicles",
+    "Collisions with layout",
+    "Red lights infractions",
+    "Stop sign infractions",
+    "Off-road infractions",
+    "Route deviations",
+    "Route timeouts",
+    "Agent blocked",
+    "Yield emergency vehicles infractions",
+    "Scenario timeouts",
+    "Min speed infractions",
+)
+_VALUE_KEYS = ("collisions_pedestrian", "collisions_vehicle", "collisions_layout", "red_light", "stop_infraction",
+               "outside_route_lanes", "route_dev", "route_timeout", "vehicle_blocked",
+               "yield_emergency_vehicle_infractions", "scenario_timeouts", "min_speed_infractions")
+ENTRY_STATUSES = ("Started", "Finished", "Crashed", "Rejected", "Invalid")
+ELIGIBLE = {"Started": False, "Finished": True, "Rejected": False, "Crashed": False, "Invalid": False}
+SIM_CRASHED = "Simulation crashed"
+SENSORS_INVALID = "Agent's sensors were invalid"
+PERFECT_DS = 99.9
+
+
+def empty_infractions() -> dict[str, list[str]]:
+    return {k: [] for k in INFRACTION_KEYS}
+
+
+def route_key(route_id: int, repetition: int) -> str:
+    return f"RouteScenario_{int(route_id)}_rep{int(repetition)}"
+
+
+def parse_route_key(key: str) -> tuple[int, int]:
+    """'RouteScenario_7_rep1' -> (7, 1)."""
+    head, _, rep = key.rpartition("_rep")
+    return int(head.split("_")[1]), int(rep)
+
+
+def score_route(rc: float, infractions: dict[str, list[str]], outside_pct: float) -> dict[str, float]:
+    """score_route = RC, score_penalty = product of the per-occurrence factors and (1 - outside %)."""
+    ip = 1.0
+    for key, factor in PENALTY_PER_OCCURRENCE.items():
+        ip *= factor ** len(infractions.get(key, ()))
+    if infractions.get("outside_route_lanes"):
+        ip *= 1.0 - outside_pct / 100.0
+    return {"score_route": round(rc, ROUND_SCORE), "score_penalty": round(ip, ROUND_SCORE),
+            "score_composed": round(max(rc * ip, 0.0), ROUND_SCORE)}
+
+
+def route_status(target_reached: bool, num_infractions: int, failure: str | None) -> str:
+    if target_reached:
+        return "Completed" if num_infractions > 0 else "Perfect"
+    return f"Failed - {failure}" if failure else "Failed"
+
+
+def is_success(record: dict) -> bool:
+    """Bench2Drive success: Completed/Perfect and no infraction list (but min speed) has entries."""
+    if record["status"] not in ("Completed", "Perfect"):
+        return False
+    return all(not v for k, v in record["infractions"].items() if k != "min_speed_infractions")
+
+
+def is_perfect(record: dict) -> bool:
+    return record["scores"]["score_composed"] >= PERFECT_DS
+
+
+def is_crashed(record: dict) -> bool:
+    return SIM_CRASHED in record["status"]
+
+
+def make_record(*, route_id: int, repetition: int, scenario_name: str, weather_id: str, town: str,
+                infractions: dict[str, list[str]], rc: float, outside_pct: float, target_reached: bool,
+                failure: str | None, route_length: float, duration_game: float, duration_system: float,
+                extras: dict) -> dict:
+    """One route record: Bench2Drive's keys in its order, then wzbench's `extras` (layout_id, family, ...)."""
+    infractions = {k: list(infractions.get(k, ())) for k in INFRACTION_KEYS}
+    num = sum(len(v) for v in infractions.values())
+    key = route_key(route_id, repetition)
+    rec = {
+        "index": -1,  # set from the schedule order when the record is stored
+        "route_id": key,
+        "scenario_name": scenario_name,
+        "weather_id": weather_id,
+        "save_name": f"{key}_{town}_{scenario_name}",
+        "status": route_status(target_reached, num, failure),
+        "num_infractions": num,
+        "infractions": infractions,
+        "scores": score_route(100.0 if target_reached else rc, infractions, outside_pct),
+        "meta": {"route_length": round(route_length, ROUND_META), "duration_game": round(duration_game, ROUND_META),
+                 "duration_system": round(duration_system, ROUND_META)},
+        "town_name": town,
+    }
+    rec.update(extras)
+    return rec
+
+
+def _outside_km(record: dict) -> float:
+    msgs = record["infractions"]["outside_route_lanes"]
+    return float(msgs[0].split(" ")[8]) / 1000.0 if msgs else 0.0
+
+
+def global_record(records: list[dict], total: int) -> dict:
+    """Bench2Drive's GlobalRecord: means over all `total` scheduled routes (missing count as 0), sample std,
+    infractions per km driven, failed routes under meta.exceptions."""
+    n = max(int(total), 1)
+    keys = ("score_composed", "score_route", "score_penalty")
+    values = {k: [r["scores"][k] for r in records] + [0.0] * max(0, n - len(records)) for k in keys}
+    mean = {k: round(sum(v) / n, ROUND_SCORE) for k, v in values.items()}
+    if n == 1:
+        std = {k: 0 for k in keys}
+    else:
+        std = {k: round(math.sqrt(sum((x - mean[k]) ** 2 for x in v) / (n - 1)), ROUND_META) for k, v in values.items()}
+    status = "Perfect"
+    exceptions = []
+    for r in records:
+        result = "Failed" if "Failed" in r["status"] else r["status"]
+        if result == "Failed":
+            exceptions.append([r["route_id"], r["index"], r["status"]])
+            status = "Failed"
+        elif status == "Perfect" and result != "Perfect":
+            status = result
+    if len(records) < total:
+        status = "Failed"
+    km = max(sum(r["meta"]["route_length"] / 1000.0 * r["scores"]["score_route"] / 100.0 for r in records), 0.001)
+    inf = {}
+    for key in INFRACTION_KEYS:
+        if key == "outside_route_lanes":
+            inf[key] = round(sum(_outside_km(r) for r in records), ROUND_META)
+        else:
+            inf[key] = round(sum(len(r["infractions"][key]) for r in records) / km, ROUND_META)
+    return {
+        "index": -1,
+        "route_id": -1,
+        "status": status,
+        "infractions": inf,
+        "scores_mean": mean,
+        "scores_std_dev": std,
+        "meta": {"total_length": round(sum(r["meta"]["route_length"] for r in records), ROUND_META),
+                 "duration_game": round(sum(r["meta"]["duration_game"] for r in records), ROUND_META),
+                 "duration_system": round(sum(r["meta"]["duration_system"] for r in records), ROUND_META),
+                 "exceptions": exceptions},
+    }
+
+
+def leaderboard_values(g: dict) -> list[str]:
+    m = g["scores_mean"]
+    return [str(m["score_composed"]), str(m["score_route"]), str(m["score_penalty"])] + \
+        [str(g["infractions"][k]) for k in _VALUE_KEYS]
+
+
+def entry_status(records: list[dict], total: int) -> str:
+    if len(records) < total:
+        return "Started"
+    status = "Finished"
+    for r in records:
+        if SIM_CRASHED in r["status"]:
+            status = "Crashed"
+        elif SENSORS_INVALID in r["status"]:
+            status = "Rejected"
+    return status
+
+
+# ------------------------------------------------------------------------------------------------ summary
+def _block(records: list[dict], scheduled: int) -> dict:
+    """Aggregate block: means over `scheduled` routes (missing as 0), rates in percent."""
+    n = max(scheduled, 1)
+    crashed = sum(1 for r in records if is_crashed(r))
+    coll = {k: sum(len(r["infractions"][f"collisions_{k}"]) for r in records) for k in ("layout", "vehicle", "pedestrian")}
+    strikes: dict[str, int] = defaultdict(int)
+    for r in records:
+        for t, c in r.get("work_zone", {}).get("device_strikes", {}).items():
+            strikes[t] += c
+    ds = [r["scores"]["score_composed"] for r in records] + [0.0] * max(0, scheduled - len(records))
+    mean_ds = sum(ds) / n
+    std_ds = math.sqrt(sum((x - mean_ds) ** 2 for x in ds) / (n - 1)) if n > 1 else 0.0
+    km = max(sum(r["meta"]["route_length"] / 1000.0 * r["scores"]["score_route"] / 100.0 for r in records), 0.001)
+    return {
+        "routes": scheduled,
+        "evaluated": len(records) - crashed,
+        "missing": max(0, scheduled - len(records)),
+        "crashed": crashed,
+        "driving_score": round(mean_ds, 3),
+        "driving_score_std": round(std_ds, 3),
+        "route_completion": round(sum(r["scores"]["score_route"] for r in records) / n, 3),
+        "infraction_penalty": round(sum(r["scores"]["score_penalty"] for r in records) / n, 3),
+        "success_rate": round(100.0 * sum(is_success(r) for r in records) / n, 3),
+        "perfect_rate": round(100.0 * sum(is_perfect(r) for r in records) / n, 3),
+        "collisions": sum(coll.values()),
+        "collisions_by_class": coll,
+        "collisions_per_km": round(sum(coll.values()) / km, 3),
+        "device_strikes": sum(strikes.values()),
+        "device_strikes_by_type": dict(sorted(strikes.items())),
+        "km_driven": round(km, 3),
+        "statuses": dict(sorted(_count(r["status"] for r in records).items())),
+    }
+
+
+def _count(items) -> dict[str, int]:
+    out: dict[str, int] = defaultdict(int)
+    for it in items:
+        out[it] += 1
+    return out
+
+
+BREAKDOWNS = (("weather", "weather_id"), ("town", "town_name"), ("family", "family"), ("device_type", "device_type"))
+
+
+def summary(records: list[dict], schedule: list[dict]) -> dict:
+    """wzbench summary: the overall block plus the same per weather, town, scenario family and device type.
+
+    `schedule` holds one dict per scheduled (route, repetition) with the breakdown fields, so that routes with
+    no record yet count as missing in their groups too.
+    """
+    by_key = {r["route_id"]: r for r in records}
+    out = _block(records, len(schedule))
+    for name, field in BREAKDOWNS:
+        groups: dict[str, list[dict]] = defaultdict(list)
+        sizes: dict[str, int] = defaultdict(int)
+        for s in schedule:
+            g = str(s[field])
+            sizes[g] += 1
+            if s["route_id"] in by_key:
+                groups[g].append(by_key[s["route_id"]])
+        out[f"by_{name}"] = {g: _block(groups[g], sizes[g]) for g in sorted(sizes)}
+    return out

@@ -1,0 +1,89 @@
+"""Work-zone metrics of one route (not scored, reported beside the scores).
+
+- device strikes: distinct devices the ego touched, by device type (every contact counts, before the
+  collision dedup that the score uses);
+- time (s) and distance (m) driven with the ego centre inside the closed area;
+- mean speed (time average, m/s) while the ego's route position is inside the posted zone span, and the posted
+  work-zone speed;
+- minimum clearance (m) between the ego footprint and any device footprint (0 on contact); null when no device
+  ever came within the search radius.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wzbench.geometry import point_rect_distance, rect_corners
+from wzbench.runner.route import ClosedArea, DeviceIndex, RouteGeometry
+from wzbench.scenarios.model import DEVICE_TYPES
+
+CLEARANCE_SEARCH = 10.0  # m around the ego footprint
+
+
+class WorkZoneMetrics:
+    def __init__(self, layout, route: RouteGeometry, devices, current_devices=None):
+        """`devices`: the world's DeviceArrays at compile time (ids, types, xy, yaw, length, width);
+        `current_devices()`: returns the live DeviceArrays (knocked devices move), read only near the ego."""
+        self.route = route
+        self.closed = ClosedArea(layout.work_zone.closed_area)
+        self.zone_limit = float(layout.work_zone.speed_limit)
+        self.current_devices = current_devices or (lambda: devices)
+        self.types = {int(i): str(t) for i, t in zip(devices.ids, devices.types)}
+        n = len(self.types)
+        half_diag = np.hypot(np.asarray(devices.length, float), np.asarray(devices.width, float)) / 2 if n else np.zeros(0)
+        self.index = DeviceIndex(np.asarray(devices.xy, float).reshape(-1, 2), half_diag + 2.7, CLEARANCE_SEARCH)
+        self.struck: dict[int, str] = {}
+        self.time_closed = 0.0
+        self.dist_closed = 0.0
+        self.zone_time = 0.0
+        self.zone_dist = 0.0
+        self.min_clearance = math.inf
+
+    def update(self, dt: float, x: float, y: float, yaw: float, speed: float, moved: float, route_index: int,
+               events, length: float, width: float) -> None:
+        touched = False
+        for ev in events:
+            if ev.other_type in DEVICE_TYPES:
+                touched = True
+                self.struck.setdefault(int(ev.other_id), ev.other_type)
+        if self.closed.contains(x, y):
+            self.time_closed += dt
+            self.dist_closed += moved
+        if self.route.in_zone[route_index]:
+            self.zone_time += dt
+            self.zone_dist += abs(speed) * dt
+        if touched:
+            self.min_clearance = 0.0
+        elif self.min_clearance > 0.0:
+            near = self.index.near(x, y)
+            if near:
+                self.min_clearance = min(self.min_clearance, self._clearance(near, x, y, yaw, length, width))
+
+    def _clearance(self, near: list[int], x, y, yaw, length, width) -> float:
+        d = self.current_devices()
+        k = np.asarray(near)
+        dx, dy = np.asarray(d.xy, float)[k, 0], np.asarray(d.xy, float)[k, 1]
+        dyaw, dl, dw = np.asarray(d.yaw, float)[k], np.asarray(d.length, float)[k], np.asarray(d.width, float)[k]
+        ego_c = rect_corners(x, y, yaw, length, width)  # (4, 2)
+        a = point_rect_distance(ego_c[:, 0][:, None], ego_c[:, 1][:, None], dx, dy, dyaw, dl, dw)  # (4, M)
+        dev_c = rect_corners(dx, dy, dyaw, dl, dw)  # (M, 4, 2)
+        b = point_rect_distance(dev_c[..., 0], dev_c[..., 1], x, y, yaw, length, width)  # (M, 4)
+        return float(min(a.min(), b.min()))
+
+    def result(self) -> dict:
+        by_type: dict[str, int] = {}
+        for t in self.struck.values():
+            by_type[t] = by_type.get(t, 0) + 1
+        mean = self.zone_dist / self.zone_time if self.zone_time > 0 else None
+        return {
+            "device_strikes": dict(sorted(by_type.items())),
+            "devices_struck": len(self.struck),
+            "time_in_closed_area": round(self.time_closed, 3),
+            "distance_in_closed_area": round(self.dist_closed, 3),
+            "zone_time": round(self.zone_time, 3),
+            "zone_mean_speed": None if mean is None else round(mean, 3),
+            "zone_speed_limit": round(self.zone_limit, 3),
+            "zone_speed_ratio": None if mean is None else round(mean / self.zone_limit, 3),
+            "min_device_clearance": None if math.isinf(self.min_clearance) else round(self.min_clearance, 3),
+        }
