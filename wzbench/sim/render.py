@@ -115,8 +115,7 @@ def _rects(surf, xy, yaw, length, width, colours, cx, cy, mpp, w, h, outline=Non
 def render_topdown(world, width_px: int = 640, height_px: int = 480, metres_per_px: float = 0.25,
                    centre_xy=None) -> np.ndarray:
     """(H, W, 3) uint8 picture of the world: lanes, closed area, route, devices, props, traffic, ego."""
-    if not pygame.get_init():
-        pygame.init()
+    # plain Surfaces need no pygame.init() (which would also open audio devices)
     w, h, mpp = int(width_px), int(height_px), float(metres_per_px)
     if centre_xy is None:
         cx, cy = world.ego.x, world.ego.y
