@@ -18,6 +18,9 @@ def build_parser() -> argparse.ArgumentParser:
     from wzbench.scenarios.cli import add_parser as add_scenarios
 
     add_scenarios(sub)
+    from wzbench.stats.cli import add_compare_parser
+
+    add_compare_parser(sub)
     try:
         from wzbench.runner.cli import add_run_parser
     except ImportError:
