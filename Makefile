@@ -27,5 +27,13 @@ validate: install
 bench: install
 	$(BIN)/wzbench run --agent $(AGENT) --routes $(ROUTES) --workers $(WORKERS) --resume --out results/$(AGENT)
 
+# make compare A=results/expert B=results/map_follower (or A=expert B=map_follower) [INTERSECT=1] [RESAMPLES=N] [SEED=S]
+_rdir = $(if $(wildcard $(1)/.),$(patsubst %/,%,$(1)),results/$(patsubst %/,%,$(1)))
+compare: install
+	@test -n "$(A)" -a -n "$(B)" || { echo "usage: make compare A=results/x B=results/y"; exit 2; }
+	$(BIN)/wzbench compare $(call _rdir,$(A)) $(call _rdir,$(B)) $(if $(INTERSECT),--intersect) \
+		--resamples $(or $(RESAMPLES),10000) --seed $(or $(SEED),0) \
+		--out results/compare_$(notdir $(call _rdir,$(A)))_vs_$(notdir $(call _rdir,$(B)))
+
 clean:
 	rm -rf $(VENV) build *.egg-info
