@@ -213,3 +213,18 @@ def test_plots_written_with_catalogue_layouts(tmp_path):
         data = (tmp_path / "out" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
     assert "![infraction_heatmap](infraction_heatmap.png)" in (tmp_path / "out" / "compare.md").read_text()
+
+
+def test_seed_stability_reports_std_and_flips(tmp_path):
+    a = np.full((2, N), 80.0)
+    a[1, 4] = 10.0  # route 4 passes in rep 0, fails in rep 1
+    da = write_run(tmp_path / "a", "x", a, LAYOUTS)
+    db = write_run(tmp_path / "b", "y", np.full((2, N), 80.0), LAYOUTS)
+    doc = compare_dirs([da, db], tmp_path / "out", resamples=100, plots=False)
+    st = doc["breakdowns"]["x"]["seed_stability"]
+    assert st["routes"] == N and st["success_flips"] == 1 and st["flipped_routes"] == [4]
+    assert st["ds_std_max"] == pytest.approx(np.std([80, 10], ddof=1), abs=1e-3)
+    assert doc["breakdowns"]["y"]["seed_stability"]["success_flips"] == 0
+    assert "Seed stability" in (tmp_path / "out" / "compare.md").read_text()
+    single = compare_dirs(list(_pair(tmp_path / "s")), tmp_path / "o2", resamples=50, plots=False)
+    assert single["breakdowns"]["expert"]["seed_stability"] is None

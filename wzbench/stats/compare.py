@@ -69,11 +69,30 @@ def _r(v, nd: int = 3):
     return None if math.isnan(v) else round(v, nd)
 
 
+def seed_stability(t: pd.DataFrame) -> dict | None:
+    """Routes run with several repetitions: per-route DS std (n-1) and pass/fail flips across repetitions."""
+    g = t.groupby("route")
+    reps = g["rep"].count()
+    multi = reps[reps > 1].index
+    if len(multi) == 0:
+        return None
+    sub = t[t["route"].isin(multi)].groupby("route")
+    std = sub["ds"].std(ddof=1)
+    flips = sub["success"].nunique() > 1
+    worst = std.sort_values(ascending=False).head(5)
+    return {"routes": int(len(multi)), "repetitions_max": int(reps.max()),
+            "ds_std_mean": _r(std.mean()), "ds_std_max": _r(std.max()),
+            "success_flips": int(flips.sum()), "status_flips": int((sub["status"].nunique() > 1).sum()),
+            "flipped_routes": [int(r) for r in flips[flips].index],
+            "least_stable": {str(int(r)): _r(v) for r, v in worst.items()}}
+
+
 def breakdowns(run: ResultSet, keys: list[str]) -> dict:
     t = common_table(run, keys)
     out = {"overall": block_summary(t)}
     for name, col in GROUPS:
         out[f"by_{name}"] = {str(g): block_summary(sub) for g, sub in t.groupby(col, sort=True)}
+    out["seed_stability"] = seed_stability(t)
     return out
 
 
@@ -190,6 +209,16 @@ def to_markdown(doc: dict, plots: list[str]) -> str:
                 cells.append("n/a" if b is None else f"{_f(b['driving_score'], 1)} / {b['successes']} / {b['collisions']}")
             dcells = [_f(c["dDS_by_group"][gname].get(g, {}).get("dDS"), 2, True) for c in doc["comparisons"]]
             L.append(f"| {label} | {groups[g]['routes']} | " + " | ".join(cells + dcells) + " |")
+        L.append("")
+    stab = [(n, doc["breakdowns"][n].get("seed_stability")) for n in names]
+    if any(v for _, v in stab):
+        L += ["## Seed stability (routes with several repetitions)", "",
+              "| agent | routes | max reps | mean DS std | max DS std | success flips | status flips |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+        for n, v in stab:
+            if v:
+                L.append(f"| {n} | {v['routes']} | {v['repetitions_max']} | {_f(v['ds_std_mean'])} | "
+                         f"{_f(v['ds_std_max'])} | {v['success_flips']} | {v['status_flips']} |")
         L.append("")
     if plots:
         L += ["## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
