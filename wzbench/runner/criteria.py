@@ -126,7 +126,8 @@ class Collisions:
             key = COLLISION_KEYS.get(ev.other_class)
             if key is None:
                 continue
-            if abs(speed) < COLLISION_MIN_SPEED:
+            # the ego's speed as the contact began (a crash stop zeroes the speed after the tick)
+            if abs(getattr(ev, "ego_speed", speed)) < COLLISION_MIN_SPEED:
                 continue
             last = self.last_time_by_id.get(ev.other_id)
             if last is not None and time - last < COLLISION_SAME_ID_TIME:

@@ -1,0 +1,135 @@
+"""End-to-end runs on catalogue routes: files, layout of results.json, determinism, repetitions, pool, resume,
+videos."""
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from wzbench.runner.results import CSV_COLUMNS
+from wzbench.runner.run import RunOptions, derive_seed, run_benchmark
+
+ROOT = Path(__file__).resolve().parents[1]
+ROUTES = str(ROOT / "scenarios" / "workzoneplan228.xml")
+WALL = ("duration_system",)
+
+
+def run(out, **kw):
+    kw.setdefault("agent", "expert")
+    kw.setdefault("workers", 0)
+    kw.setdefault("progress", False)
+    return run_benchmark(RunOptions(routes=ROUTES, out=str(out), **kw))
+
+
+def load(out):
+    return json.loads((Path(out) / "results.json").read_text())
+
+
+def strip_wall(doc):
+    """results.json without wall-clock fields (duration_system in records and in the global record)."""
+    doc = json.loads(json.dumps(doc))
+    for r in doc["_checkpoint"]["records"]:
+        r["meta"].pop("duration_system")
+    g = doc["_checkpoint"]["global_record"]
+    if g:
+        g["meta"].pop("duration_system")
+    return doc
+
+
+@pytest.fixture(scope="module")
+def expert3(tmp_path_factory):
+    out = tmp_path_factory.mktemp("expert3")
+    summary, code = run(out, route_ids="0-2")
+    return out, summary, code
+
+
+def test_results_json_is_a_leaderboard_checkpoint(expert3):
+    out, summary, code = expert3
+    assert code == 0
+    doc = load(out)
+    assert list(doc)[:7] == ["_checkpoint", "entry_status", "eligible", "sensors", "values", "labels", "protocol"]
+    assert doc["protocol"] == "wzbench-v1" and doc["entry_status"] == "Finished" and doc["eligible"] is True
+    assert list(doc["_checkpoint"]) == ["global_record", "progress", "records"]
+    assert doc["_checkpoint"]["progress"] == [3, 3]
+    assert len(doc["values"]) == 15 and len(doc["labels"]) == 15
+    assert doc["track"] == "MAP" and "sensor.privileged.ground_truth" in doc["sensors"]
+    recs = doc["_checkpoint"]["records"]
+    assert [r["route_id"] for r in recs] == [f"RouteScenario_{i}_rep0" for i in range(3)]
+    assert [r["index"] for r in recs] == [0, 1, 2]
+    for r in recs:
+        assert len(r["trajectory_hash"]) == 64
+        assert r["weather_id"] in ("clear_day", "foggy_dusk", "storm_night")
+        assert r["status"] == "Perfect" and r["scores"]["score_composed"] == 100.0
+        assert r["seed"] == derive_seed(0, int(r["route_id"].split("_")[1]), 0)
+        wz = r["work_zone"]
+        assert wz["devices_struck"] == 0 and wz["zone_mean_speed"] <= wz["zone_speed_limit"]
+    assert doc["_checkpoint"]["global_record"]["scores_mean"]["score_composed"] == 100.0
+
+
+def test_routes_csv_and_summary(expert3):
+    out, summary, _ = expert3
+    rows = list(csv.DictReader((Path(out) / "routes.csv").open()))
+    assert len(rows) == 3 and list(rows[0]) == list(CSV_COLUMNS)
+    assert rows[1]["route_id"] == "1" and rows[1]["weather"] == "foggy_dusk" and rows[1]["status"] == "Perfect"
+    assert rows[0]["trajectory_hash"] == load(out)["_checkpoint"]["records"][0]["trajectory_hash"]
+    disk = json.loads((Path(out) / "summary.json").read_text())
+    assert disk["driving_score"] == 100.0 and disk["routes"] == 3 and disk["missing"] == 0 and disk["crashed"] == 0
+    assert set(disk["by_weather"]) == {"clear_day", "foggy_dusk", "storm_night"}
+    assert disk["by_town"]["town01"]["routes"] == 3
+
+
+def test_same_seed_gives_identical_results_apart_from_wall_times(expert3, tmp_path):
+    out, _, _ = expert3
+    run(tmp_path, route_ids="0-2")
+    assert strip_wall(load(tmp_path)) == strip_wall(load(out))
+
+
+def test_pool_workers_give_the_same_results_as_in_process(expert3, tmp_path):
+    out, _, _ = expert3
+    _, code = run(tmp_path, route_ids="0-2", workers=2)
+    assert code == 0
+    assert strip_wall(load(tmp_path)) == strip_wall(load(out))
+
+
+def test_repetitions_have_distinct_recorded_seeds(tmp_path):
+    run(tmp_path, route_ids="3", repetitions=2)
+    recs = load(tmp_path)["_checkpoint"]["records"]
+    assert [r["route_id"] for r in recs] == ["RouteScenario_3_rep0", "RouteScenario_3_rep1"]
+    assert recs[0]["seed"] != recs[1]["seed"] and [r["repetition"] for r in recs] == [0, 1]
+
+
+def test_other_base_seed_changes_recorded_seeds(tmp_path):
+    run(tmp_path, route_ids="0", seed=5)
+    assert load(tmp_path)["_checkpoint"]["records"][0]["seed"] == derive_seed(5, 0, 0) != derive_seed(0, 0, 0)
+
+
+def test_resume_runs_only_missing_routes_and_matches_a_direct_run(expert3, tmp_path, capsys):
+    out, _, _ = expert3
+    run(tmp_path, route_ids="0-1")
+    capsys.readouterr()
+    run(tmp_path, route_ids="0-2", resume=True)
+    printed = capsys.readouterr().out
+    assert "RouteScenario_2_rep0" in printed and "RouteScenario_0_rep0 " not in printed
+    resumed = strip_wall(load(tmp_path))
+    direct = strip_wall(load(out))
+    resumed["route_ids"] = direct["route_ids"]
+    assert resumed == direct
+
+
+def test_failed_route_gets_a_video_linked_from_its_csv_row(tmp_path):
+    summary, code = run(tmp_path, agent="map_follower", route_ids="0", tick_cap=240, videos="failed")
+    rec = load(tmp_path)["_checkpoint"]["records"][0]
+    assert rec["status"] == "Failed - TickRuntime" and rec["ticks"] == 240
+    assert rec["video"] == "videos/RouteScenario_0_rep0.gif"
+    gif = tmp_path / rec["video"]
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    row = next(csv.DictReader((tmp_path / "routes.csv").open()))
+    assert row["video"] == rec["video"]
+
+
+def test_map_follower_scores_below_the_expert_on_a_closure(expert3, tmp_path):
+    _summary, _ = run(tmp_path, agent="map_follower", route_ids="0", tick_cap=1500)
+    rec = load(tmp_path)["_checkpoint"]["records"][0]
+    assert rec["work_zone"]["devices_struck"] > 0 or rec["infractions"]["outside_route_lanes"]
+    assert rec["scores"]["score_composed"] < 50.0
+    assert rec["work_zone"]["time_in_closed_area"] > 0.0
