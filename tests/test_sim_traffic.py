@@ -79,3 +79,38 @@ def test_default_catalogue_style_traffic_runs_without_deadlock():
     for _ in range(2400):
         w.step(Control(brake=1.0))
     assert w.traffic == []  # all five reached the end of their paths
+
+
+def test_catalogue_closed_lanes_are_passable_by_traffic():
+    import copy
+    import glob
+    from pathlib import Path
+
+    from wzbench.scenarios import model as M
+    from wzbench.scenarios.layout_io import load_layout
+
+    files = sorted(glob.glob(str(Path(__file__).resolve().parents[1] / "scenarios" / "layouts" / "*.json")))
+    if not files:
+        import pytest
+
+        pytest.skip("no generated catalogue")
+    checked = 0
+    for f in files[::5]:
+        lay = load_layout(f)
+        w0 = compile(lay, seed=0, traffic=False)
+        for ln in lay.road.lanes:
+            p = w0.paths[f"lane:{ln.lane_id}"]
+            if not math.isfinite(p.lane_end) or w0._merge_target(p) is None:
+                continue
+            lay2 = copy.deepcopy(lay)
+            lay2.traffic = [M.TrafficSpec("slow", p.name, max(0.0, p.lane_end - 120.0), 10.0)]
+            w = compile(lay2, seed=0)
+            _park_ego(w, x=-5000.0, y=-5000.0)
+            tv = w._traffic[0]
+            for _ in range(4000):
+                w.step(Control(brake=1.0))
+                if not tv.active:
+                    break
+            assert tv.merged and not tv.active, (f, ln.lane_id, tv.s, tv.speed)
+            checked += 1
+    assert checked >= 5

@@ -113,6 +113,10 @@ def _check_layout(layout: M.Layout, source: str, paths: dict) -> None:
     for i, ln in enumerate(layout.road.lanes):
         if len(ln.centre) < 2:
             raise InputError(source, f"road.lanes[{i}].centre", "needs at least 2 points")
+        for side in ("left_line", "right_line"):
+            if getattr(ln, side) not in M.LINE_TYPES:
+                raise InputError(source, f"road.lanes[{i}].{side}",
+                                 f"unknown value {getattr(ln, side)!r} (allowed: {', '.join(M.LINE_TYPES)})")
     ids = [d.device_id for d in layout.devices] + [p.prop_id for p in layout.props]
     if len(ids) != len(set(ids)):
         raise InputError(source, "devices", "device/prop ids must be unique")
@@ -254,19 +258,23 @@ class World:
 
     # ------------------------------------------------------------------ setup helpers
     def _merge_target(self, path):
-        """Nearest open corridor lane of the same direction next to a closed lane's end (None if open)."""
+        """Open corridor lane a vehicle on a closed lane merges into: same direction, laterally nearest to the
+        lane end (within 2.5 lane widths) that goes on furthest past it (then the nearest); None if the lane is
+        open. A closed lane with no such corridor (e.g. the closed oncoming lane of a two-lane road, where a
+        flagger would alternate traffic) has no target: its traffic stops at the lane end."""
         if not math.isfinite(path.lane_end):
             return None
         x, y, _ = path.pose(path.lane_end)
-        best, best_d = None, math.inf
+        best, best_d = None, (math.inf, math.inf)
         for name in sorted(self.paths):
             p = self.paths[name]
             if not name.startswith("corridor:") or p.direction != path.direction:
                 continue
-            _, lat = p.project(np.array([[x, y]]))
-            d = abs(float(lat[0]))
-            if 0.5 < d < 2.0 * path.width and d < best_d:
-                best, best_d = p, d
+            s_c, lat = p.project(np.array([[x, y]]))
+            d, rest = abs(float(lat[0])), p.length - float(s_c[0])
+            key = (-math.floor(rest / 20.0), d)  # goes on furthest (20 m bins), then laterally nearest
+            if d < 2.5 * path.width and float(s_c[0]) > -5.0 and rest > 10.0 and key < best_d:
+                best, best_d = p, key
         return best
 
     # ------------------------------------------------------------------ tick
