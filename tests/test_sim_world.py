@@ -10,7 +10,7 @@ import pytest
 from tests.sim_fixtures import closure_layout, curved_layout
 from wzbench.control import Control
 from wzbench.errors import AgentFault, InputError
-from wzbench.scenarios.layout_io import load_layout, save_layout
+from wzbench.scenarios.layout_io import save_layout
 from wzbench.sim import compile
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -115,13 +115,6 @@ def points_in_polygon(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return (crossings.sum(axis=1) % 2) == 1
 
 
-def rect_axes(yaw) -> np.ndarray:
-    """Unit edge directions (..., 2, 2) of oriented rectangles: [forward, right]."""
-    yaw = np.asarray(yaw, dtype=float)
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.stack([np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)], axis=-2)
-
-
 def obb_overlap_depth(x: float, y: float, c: float, s: float, hl: float, hw: float, bx, by, bc, bs, bhl,
                       bhw) -> np.ndarray:
     """Separating-axis penetration depth of one oriented box A against N oriented boxes B.
