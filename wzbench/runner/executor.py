@@ -97,6 +97,17 @@ def _worker_main(conn, shared, parent_pid: int) -> None:
     os._exit(0)
 
 
+def _context():
+    """`fork` where the platform has it: workers start at once with the simulator already imported (imported
+    here, in the parent, before the first fork; the parent runs no threads of its own: tqdm's monitor thread is
+    off). Elsewhere `spawn`."""
+    if "fork" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    import wzbench.sim  # noqa: F401  (preloaded for the forked workers)
+
+    return mp.get_context("fork")
+
+
 class _Worker:
     def __init__(self, ctx):
         self.shared = ctx.RawArray("d", 4)
@@ -157,7 +168,7 @@ class LocalPoolExecutor:
 
     def run(self, tasks: list[RouteTask], on_done: OnDone) -> None:
         _limit_threads_env()
-        ctx = mp.get_context("spawn")
+        ctx = _context()
         pending = deque(tasks)
         pool: list[_Worker | None] = [None] * self.workers
         try:

@@ -143,6 +143,7 @@ class _Progress:
         if enabled and total:
             from tqdm import tqdm
 
+            tqdm.monitor_interval = 0  # no monitor thread: pool workers are forked from this process
             self.bar = tqdm(total=total, unit="route", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
 
     def line(self, text: str) -> None:
