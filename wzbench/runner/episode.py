@@ -10,6 +10,7 @@ import hashlib
 import math
 import signal
 import struct
+import sys
 import threading
 import time
 import traceback
@@ -208,6 +209,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         remaining = lambda: max(0.001, task.setup_timeout - (time.perf_counter() - t_setup))  # noqa: E731
         try:
             cls = task.agent.load_class()
+            _single_threaded_torch()
             agent = limit.call(remaining(), cls)
             track = track_of(agent)
             info["track"] = track
@@ -235,7 +237,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         if reason is None:
             hb.phase(PHASE_SIM)
             try:
-                observer = Observer(specs, world, layout, task.weather, task.seed)
+                observer = Observer(specs, world, layout, task.weather_id, task.seed)
             except SensorError as exc:
                 reason, fault = C.SENSORS_INVALID, str(exc)
             except Exception as exc:
@@ -317,6 +319,13 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                       route_length=route.length, duration_game=tick * DT,
                       duration_system=time.perf_counter() - wall0, extras=extras)
     return rec, info
+
+
+def _single_threaded_torch() -> None:
+    """One route = one core: limit torch's intra-op threads if the agent brought torch in (torch is optional)."""
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
 
 
 def _destroy(agent, limit: _Limit, task: RouteTask) -> str:

@@ -1,8 +1,8 @@
 """Builds the agent's Observation from the world for the sensors it asked for.
 
 Speedometer, IMU, GNSS and the privileged ground truth come from the ego state here; cameras and LiDARs are
-rendered by ``wzbench.sensors`` (``Renderer(specs, layout, weather, seed).render(world) -> {id: array}``), which
-is imported only when an agent asks for one.
+rendered by ``wzbench.sensors`` (``Renderer(specs, layout=, weather=<weather id>, seed=).render(world) ->
+{sensor id: array}``, docs/contracts.md), imported only when an agent asks for a camera or a LiDAR.
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ GRAVITY = 9.81
 
 
 class Observer:
-    def __init__(self, specs: list[SensorSpec], world, layout, weather: dict, seed: int):
+    def __init__(self, specs: list[SensorSpec], world, layout, weather: str, seed: int):
         self.specs = specs
         self.world = world
         self.ground_truth = GroundTruth(layout, world)
