@@ -133,3 +133,21 @@ def test_map_follower_scores_below_the_expert_on_a_closure(expert3, tmp_path):
     assert rec["work_zone"]["devices_struck"] > 0 or rec["infractions"]["outside_route_lanes"]
     assert rec["scores"]["score_composed"] < 50.0
     assert rec["work_zone"]["time_in_closed_area"] > 0.0
+
+
+def test_resume_with_a_wider_schedule_reindexes_records(tmp_path):
+    run(tmp_path, route_ids="2")
+    assert load(tmp_path)["_checkpoint"]["records"][0]["index"] == 0
+    run(tmp_path, route_ids="0-2", resume=True)
+    recs = load(tmp_path)["_checkpoint"]["records"]
+    assert [(r["route_id"], r["index"]) for r in recs] == [(f"RouteScenario_{i}_rep0", i) for i in range(3)]
+
+
+def test_resume_with_a_narrower_schedule_is_refused_and_keeps_the_file(tmp_path):
+    from wzbench.errors import InputError
+
+    run(tmp_path, route_ids="0-1")
+    before = (tmp_path / "results.json").read_bytes()
+    with pytest.raises(InputError, match="RouteScenario_1_rep0 is not scheduled"):
+        run(tmp_path, route_ids="0", resume=True)
+    assert (tmp_path / "results.json").read_bytes() == before

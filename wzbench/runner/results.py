@@ -64,6 +64,7 @@ class ResultsStore:
             if key not in self.order:
                 raise InputError(str(path), f"records[{rec.get('index')}].route_id",
                                  f"{key} is not scheduled in this run; resume with a schedule that includes it")
+            rec["index"] = self.order[key]  # positions follow this run's schedule
             self.records[key] = rec
         self.sensors = list(data.get("sensors") or [])
         if not self.header.get("track"):
