@@ -8,7 +8,9 @@ from wzbench.agent import (GROUND_TRUTH, MAP, SPEEDOMETER, BaseAgent, SensorSpec
 from wzbench.control import Control
 
 
-class ExpertAgent(BaseAgent):
+class PathAgent(BaseAgent):
+    """Drives a path chosen from the privileged layout: `path(layout) -> (points, posted limits per point)`."""
+
     track = MAP
 
     def sensors(self):
@@ -19,15 +21,15 @@ class ExpertAgent(BaseAgent):
         self.follower = None
         self.v_ref = None
 
-    def _prepare(self, layout) -> None:
-        points = route_option(layout).points
-        self.follower = PathFollower(points)
-        self.v_ref = speed_profile(points, posted_speed_limits(layout, points))
+    def path(self, layout):  # pragma: no cover - abstract
+        raise NotImplementedError
 
     def run_step(self, obs, timestamp):
         gt = obs["gt"][1]
         if self.follower is None:
-            self._prepare(gt.layout)
+            points, limits = self.path(gt.layout)
+            self.follower = PathFollower(points)
+            self.v_ref = speed_profile(points, limits)
         ego = gt.ego
         steer = self.follower.steer(ego.x, ego.y, ego.yaw, ego.speed)
         v_target = float(self.v_ref[self.follower.index])
@@ -36,3 +38,9 @@ class ExpertAgent(BaseAgent):
             v_target = min(v_target, follow_speed(*lead))
         c = speed_control(ego.speed, v_target)
         return Control(throttle=c.throttle, steer=steer, brake=c.brake)
+
+
+class ExpertAgent(PathAgent):
+    def path(self, layout):
+        points = route_option(layout).points
+        return points, posted_speed_limits(layout, points)

@@ -8,9 +8,7 @@ import math
 
 import numpy as np
 
-from agents.control import PathFollower, follow_speed, lead_on_path, speed_control, speed_profile
-from wzbench.agent import GROUND_TRUTH, MAP, SPEEDOMETER, BaseAgent, SensorSpec
-from wzbench.control import Control
+from agents.expert import PathAgent
 from wzbench.geometry import cumulative_length, headings, project_points, resample, wrap_angle
 
 DRIVABLE = ("travel", "ramp", "branch")
@@ -58,28 +56,6 @@ def map_path(layout) -> tuple[np.ndarray, np.ndarray]:
     return pts, limits
 
 
-class MapFollowerAgent(BaseAgent):
-    track = MAP
-
-    def sensors(self):
-        return [SensorSpec(GROUND_TRUTH, "gt"), SensorSpec(SPEEDOMETER, "speed")]
-
-    def setup(self, plan, config):
-        super().setup(plan, config)
-        self.follower = None
-        self.v_ref = None
-
-    def run_step(self, obs, timestamp):
-        gt = obs["gt"][1]
-        if self.follower is None:
-            points, limits = map_path(gt.layout)
-            self.follower = PathFollower(points)
-            self.v_ref = speed_profile(points, limits)
-        ego = gt.ego
-        steer = self.follower.steer(ego.x, ego.y, ego.yaw, ego.speed)
-        v_target = float(self.v_ref[self.follower.index])
-        lead = lead_on_path(self.follower, gt.traffic)
-        if lead is not None:
-            v_target = min(v_target, follow_speed(*lead))
-        c = speed_control(ego.speed, v_target)
-        return Control(throttle=c.throttle, steer=steer, brake=c.brake)
+class MapFollowerAgent(PathAgent):
+    def path(self, layout):
+        return map_path(layout)

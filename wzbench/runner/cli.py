@@ -1,25 +1,16 @@
-"""`wzbench run`: the benchmark command. `add_run_parser(subparsers)` plugs it into the main CLI.
+"""`wzbench run`: the benchmark command. `add_run_parser(subparsers)` plugs it into wzbench.cli.
 
-Bad input (unknown agent, missing route file, bad subset, bad arguments) ends with one line on stderr naming
-the file / field / allowed values and exit code 2; results already written are never touched by it.
+Bad input (unknown agent, missing route file, bad subset, bad arguments) raises InputError (or an argparse usage
+error), which wzbench.cli turns into one line on stderr and exit code 2; results already written are never
+touched by it.
 """
 from __future__ import annotations
 
 import argparse
-import sys
 
-from wzbench.errors import InputError
 from wzbench.runner import criteria as C
 
 ROUTES_DEFAULT = "scenarios/workzoneplan228.xml"
-
-
-def _one_line_error(parser: argparse.ArgumentParser):
-    def error(message: str):
-        print(f"{parser.prog}: {message}", file=sys.stderr)
-        sys.exit(2)
-
-    return error
 
 
 def add_run_parser(subparsers) -> argparse.ArgumentParser:
@@ -49,7 +40,6 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--stall-timeout", type=float, default=120.0,
                    help="seconds without simulator progress before a worker is killed (Simulation crashed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.error = _one_line_error(p)
     p.set_defaults(func=run_command)
     return p
 
@@ -65,24 +55,3 @@ def run_command(args) -> int:
                       progress=not args.no_progress)
     _summary, code = run_benchmark(opts)
     return code
-
-
-def main(argv=None) -> int:
-    """Stand-alone entry (python -m wzbench.runner.cli run ...); wzbench.cli wires the same parser."""
-    parser = argparse.ArgumentParser(prog="wzbench")
-    parser.error = _one_line_error(parser)
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_run_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except InputError as exc:
-        print(f"wzbench: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("wzbench: interrupted; rerun with --resume to continue", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
