@@ -21,6 +21,11 @@ def build_parser() -> argparse.ArgumentParser:
     from wzbench.stats.cli import add_compare_parser
 
     add_compare_parser(sub)
+    from wzbench.openloop.cli import add_parser as add_openloop
+    from wzbench.wave.cli import add_parser as add_wave
+
+    add_wave(sub)
+    add_openloop(sub)
     try:
         from wzbench.runner.cli import add_run_parser
     except ImportError:

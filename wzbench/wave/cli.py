@@ -1,0 +1,120 @@
+"""`wzbench wave generate|overlay|check`."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from wzbench.errors import InputError
+from wzbench.scenarios import model as M
+from wzbench.wave import schema as S
+
+
+def _list_arg(value: str, allowed: tuple[str, ...], name: str) -> tuple[str, ...]:
+    if value == "all":
+        return tuple(allowed)
+    items = tuple(v.strip() for v in value.split(",") if v.strip())
+    if not items:
+        raise InputError(name, "value", "empty list")
+    for v in items:
+        if v not in allowed:
+            raise InputError(name, "value", f"unknown {v!r} (allowed: all, {', '.join(allowed)})")
+    return items
+
+
+def _resolution(value: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise InputError("--resolution", "value", f"expected WIDTHxHEIGHT, got {value!r}")
+    if not (16 <= w <= 4096 and 16 <= h <= 4096):
+        raise InputError("--resolution", "value", f"{value!r} out of range 16..4096")
+    return w, h
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("wave", help="WAVE-style dataset: generate frames, overlays, schema check")
+    sub = p.add_subparsers(dest="wave_command", required=True, parser_class=type(p))
+    g = sub.add_parser("generate", help="replay training layouts and write frames + annotations",
+                       description="Frames in the paper's schema from NEW layouts (never the closed-loop ones).")
+    g.add_argument("--towns", default="town01,town10", help="comma list or all (default town01,town10)")
+    g.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(S.CONDITIONS)})")
+    g.add_argument("--devices", default="all", help="main device types, comma list or all")
+    g.add_argument("--out", required=True, help="output directory")
+    g.add_argument("--limit", type=int, default=None, help="stop after N frames (round-robin over sequences)")
+    g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    g.add_argument("--resolution", default="192x108", help="camera WIDTHxHEIGHT (default 192x108)")
+    g.add_argument("--layouts-per-town", type=int, default=24, help="training layouts per town (default 24)")
+    g.add_argument("--replays", type=int, default=3, help="replays (conditions) per trajectory option (default 3)")
+    g.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    g.add_argument("--frame-dt", type=float, default=0.4, help="seconds of driving between frames (default 0.4)")
+    g.add_argument("--no-sensors", action="store_true",
+                   help="annotations only (analytic occlusion), no camera / LiDAR files")
+    g.set_defaults(func=cmd_generate)
+    o = sub.add_parser("overlay", help="draw annotations over camera images and a LiDAR bird's-eye view")
+    o.add_argument("data", help="dataset directory (with annotations/, images/, lidar/)")
+    o.add_argument("--names", default=None, help="comma list of frame names (default: spread over the data)")
+    o.add_argument("--count", type=int, default=6, help="frames to draw when --names is not given")
+    o.add_argument("--out", required=True, help="directory for the PNGs")
+    o.set_defaults(func=cmd_overlay)
+    c = sub.add_parser("check", help="schema-check every annotation of a dataset directory")
+    c.add_argument("data")
+    c.set_defaults(func=cmd_check)
+    return p
+
+
+def cmd_generate(args) -> int:
+    from wzbench.wave.generate import GenConfig, generate
+
+    w, h = _resolution(args.resolution)
+    for name in ("limit", "workers", "layouts_per_town", "replays"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            raise InputError(f"--{name.replace('_', '-')}", "value", f"must be >= 1, got {v}")
+    if not args.frame_dt > 0:
+        raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
+    cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
+                    conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
+                    devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
+                    layouts_per_town=args.layouts_per_town, replays=args.replays, seed=args.seed, width=w, height=h,
+                    frame_dt=args.frame_dt, sensors=not args.no_sensors)
+    if cfg.sensors:
+        from wzbench.wave.capture import check_sensors
+
+        check_sensors()
+    m = generate(cfg, args.out, limit=args.limit, workers=args.workers, progress=sys.stderr.isatty())
+    r = m["run"]
+    print(f"frames={m['frames']} written={r['frames_written']} skipped={r['frames_skipped']} "
+          f"multi_option={m['multi_option_frames']} seconds={r['seconds']} frames_per_s={r['frames_per_s']}")
+    for k in ("split", "town", "condition", "device"):
+        print(f"{k}: " + " ".join(f"{a}={b}" for a, b in m["counts"][k].items()))
+    return 0
+
+
+def cmd_overlay(args) -> int:
+    from wzbench.wave.overlay import overlay_frames
+
+    names = [n for n in args.names.split(",") if n] if args.names else None
+    for p in overlay_frames(args.data, names, args.out, args.count):
+        print(p)
+    return 0
+
+
+def cmd_check(args) -> int:
+    from pathlib import Path
+
+    root = Path(args.data)
+    ann = root / "annotations" if (root / "annotations").is_dir() else root
+    files = sorted(ann.glob("*.json"))
+    if not files:
+        raise InputError(str(root), "annotations", "holds no annotation JSON files")
+    bad = 0
+    for f in files:
+        if f.name in ("manifest.json", "splits.json"):
+            continue
+        probs = S.validate_annotation(json.loads(f.read_text()), str(f))
+        for pr in probs[:3]:
+            print(pr)
+        bad += bool(probs)
+    print(f"frames={len(files)} invalid={bad}")
+    return 1 if bad else 0
