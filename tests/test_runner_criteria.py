@@ -228,3 +228,34 @@ def test_closed_area_even_odd_with_joined_rings():
     area = ClosedArea(joined)
     assert area.contains(5, 5) and area.contains(25, 5)
     assert not area.contains(15, 5) and not area.contains(50, 5)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(-8, 8), st.floats(-8, 8), st.floats(-3.2, 3.2), st.floats(-3.2, 3.2), st.floats(0.2, 4.0),
+       st.floats(0.2, 2.0))
+def test_rect_gap_matches_the_vectorised_corner_distances(bx, by, ayaw, byaw, blen, bwid):
+    from wzbench.geometry import point_rect_distance, rect_corners, rect_gap
+
+    a = (0.0, 0.0, ayaw, 4.9, 2.1)
+    b = (bx, by, byaw, blen, bwid)
+    ca, cb = rect_corners(*a), rect_corners(*b)
+    ref = min(point_rect_distance(ca[:, 0], ca[:, 1], *b).min(), point_rect_distance(cb[:, 0], cb[:, 1], *a).min())
+    assert rect_gap(*a, *b) == pytest.approx(float(ref), abs=1e-9)
+
+
+def test_closed_area_agrees_with_points_in_polygon_on_a_catalogue_layout():
+    import json
+    from pathlib import Path
+
+    from wzbench.geometry import points_in_polygon
+
+    root = Path(__file__).resolve().parents[1]
+    poly = np.asarray(json.loads((root / "scenarios" / "layouts" / "town03_lane_closure_merge_01.json").read_text())
+                      ["work_zone"]["closed_area"])
+    area = ClosedArea(poly)
+    rng = np.random.default_rng(1)
+    lo, hi = poly.min(0) - 5, poly.max(0) + 5
+    q = lo + (hi - lo) * rng.random((3000, 2))
+    ref = points_in_polygon(q, poly)
+    assert ref.any() and not ref.all()
+    assert [area.contains(float(x), float(y)) for x, y in q] == ref.tolist()

@@ -4,6 +4,8 @@ Polylines are float arrays of shape (N, 2) in world metres. Yaw is in radians, m
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -143,3 +145,59 @@ def closest_point_on_rects(px: float, py: float, x, y, yaw, length, width) -> np
     lx = np.clip(dx * c + dy * s, -length / 2, length / 2)
     ly = np.clip(-dx * s + dy * c, -width / 2, width / 2)
     return np.stack([x + lx * c - ly * s, y + lx * s + ly * c], axis=-1)
+
+
+def rect_gap(ax: float, ay: float, ayaw: float, alen: float, awid: float,
+             bx: float, by: float, byaw: float, blen: float, bwid: float) -> float:
+    """Distance between two separated oriented rectangles (scalar, pure Python for per-tick loops).
+
+    The closest pair of two separated convex polygons involves a vertex of one of them, so this is the minimum
+    of the eight corner-to-rectangle distances (`point_rect_distance` is the vectorised form of one of them).
+    0 when a corner lies inside the other rectangle; overlaps without a corner inside are not detected.
+    """
+    best = math.inf
+    for (px, py, pyaw, plen, pwid), (qx, qy, qyaw, qlen, qwid) in (
+            ((ax, ay, ayaw, alen, awid), (bx, by, byaw, blen, bwid)),
+            ((bx, by, byaw, blen, bwid), (ax, ay, ayaw, alen, awid))):
+        pc, ps = math.cos(pyaw), math.sin(pyaw)
+        qc, qs = math.cos(qyaw), math.sin(qyaw)
+        hl, hw = plen / 2, pwid / 2
+        for sl, sw in ((1, 1), (1, -1), (-1, -1), (-1, 1)):
+            cx = px + sl * hl * pc - sw * hw * ps - qx
+            cy = py + sl * hl * ps + sw * hw * pc - qy
+            lx = abs(cx * qc + cy * qs) - qlen / 2
+            ly = abs(-cx * qs + cy * qc) - qwid / 2
+            d = math.hypot(max(lx, 0.0), max(ly, 0.0))
+            if d < best:
+                best = d
+    return best
+
+
+def simplify(points, tolerance: float) -> np.ndarray:
+    """Ramer-Douglas-Peucker: drop vertices closer than `tolerance` to the chord of their neighbours' span.
+    Keeps both end points; returns a subset of the input vertices in order."""
+    pts = as_points(points)
+    n = len(pts)
+    if n <= 2:
+        return pts.copy()
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = pts[i], pts[j]
+        ab = b - a
+        ln = float(np.hypot(*ab))
+        rel = pts[i + 1:j] - a
+        if ln < 1e-12:
+            d = np.hypot(rel[:, 0], rel[:, 1])
+        else:
+            d = np.abs(ab[0] * rel[:, 1] - ab[1] * rel[:, 0]) / ln
+        k = int(np.argmax(d))
+        if d[k] > tolerance:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return pts[keep]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wzbench.geometry import as_points, cumulative_length, points_in_polygon
+from wzbench.geometry import as_points, cumulative_length
 from wzbench.scenarios import model as M
 
 # Zone elements outside the speed-controlled span (the advance warning signs and the END ROAD WORK sign).
@@ -169,12 +169,16 @@ class DeviceIndex:
 
 
 class ClosedArea:
-    """The work zone's closed-area polygon (possibly several rings joined through a vertex; even-odd rule)."""
+    """The work zone's closed-area polygon (possibly several rings joined through a vertex; even-odd rule, as
+    `wzbench.geometry.points_in_polygon`), tested per tick with matplotlib's compiled crossing test."""
 
     def __init__(self, polygon):
+        from matplotlib.path import Path  # already loaded with highway-env
+
         poly = np.asarray(polygon, float).reshape(-1, 2) if len(polygon) else np.zeros((0, 2))
         self.poly = poly
-        if len(poly) >= 3:
+        self.path = Path(poly) if len(poly) >= 3 else None
+        if self.path is not None:
             self.bbox = (float(poly[:, 0].min()), float(poly[:, 1].min()), float(poly[:, 0].max()),
                          float(poly[:, 1].max()))
         else:
@@ -184,4 +188,4 @@ class ClosedArea:
         x0, y0, x1, y1 = self.bbox
         if not (x0 <= x <= x1 and y0 <= y <= y1):
             return False
-        return bool(points_in_polygon(np.array([[x, y]]), self.poly)[0])
+        return bool(self.path.contains_point((x, y)))

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from wzbench.geometry import point_rect_distance, rect_corners
+from wzbench.geometry import rect_gap
 from wzbench.runner.route import ClosedArea, DeviceIndex, RouteGeometry
 from wzbench.scenarios.model import DEVICE_TYPES
 
@@ -31,8 +31,11 @@ class WorkZoneMetrics:
         self.current_devices = current_devices or (lambda: devices)
         self.types = {int(i): str(t) for i, t in zip(devices.ids, devices.types)}
         n = len(self.types)
-        half_diag = np.hypot(np.asarray(devices.length, float), np.asarray(devices.width, float)) / 2 if n else np.zeros(0)
-        self.index = DeviceIndex(np.asarray(devices.xy, float).reshape(-1, 2), half_diag + 2.7, CLEARANCE_SEARCH)
+        self.length = [float(v) for v in devices.length]
+        self.width = [float(v) for v in devices.width]
+        self.radius = [0.5 * math.hypot(a, b) for a, b in zip(self.length, self.width)]
+        self.index = DeviceIndex(np.asarray(devices.xy, float).reshape(-1, 2), np.asarray(self.radius) + 2.7,
+                                 CLEARANCE_SEARCH)
         self.struck: dict[int, str] = {}
         self.time_closed = 0.0
         self.dist_closed = 0.0
@@ -61,15 +64,18 @@ class WorkZoneMetrics:
                 self.min_clearance = min(self.min_clearance, self._clearance(near, x, y, yaw, length, width))
 
     def _clearance(self, near: list[int], x, y, yaw, length, width) -> float:
+        """Smallest gap to the candidate devices, skipping those whose bounding circles cannot beat the best."""
         d = self.current_devices()
-        k = np.asarray(near)
-        dx, dy = np.asarray(d.xy, float)[k, 0], np.asarray(d.xy, float)[k, 1]
-        dyaw, dl, dw = np.asarray(d.yaw, float)[k], np.asarray(d.length, float)[k], np.asarray(d.width, float)[k]
-        ego_c = rect_corners(x, y, yaw, length, width)  # (4, 2)
-        a = point_rect_distance(ego_c[:, 0][:, None], ego_c[:, 1][:, None], dx, dy, dyaw, dl, dw)  # (4, M)
-        dev_c = rect_corners(dx, dy, dyaw, dl, dw)  # (M, 4, 2)
-        b = point_rect_distance(dev_c[..., 0], dev_c[..., 1], x, y, yaw, length, width)  # (M, 4)
-        return float(min(a.min(), b.min()))
+        xy, dyaw = d.xy, d.yaw
+        best = self.min_clearance
+        ego_r = 0.5 * math.hypot(length, width)
+        for k in near:
+            cx, cy = float(xy[k, 0]), float(xy[k, 1])
+            if math.hypot(cx - x, cy - y) - ego_r - self.radius[k] >= best:
+                continue
+            best = min(best, rect_gap(x, y, yaw, length, width, cx, cy, float(dyaw[k]), self.length[k],
+                                      self.width[k]))
+        return best
 
     def result(self) -> dict:
         by_type: dict[str, int] = {}
