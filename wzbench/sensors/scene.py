@@ -1,0 +1,274 @@
+"""The scene of one World: static ground / road / marking geometry built once from the layout, and instanced
+meshes for devices, props and traffic whose per-instance transforms are rewritten each frame.
+
+Ground layers (off-road, shoulders, lanes, markings) all lie in the z = 0 plane; they are drawn first, in that
+order, with the depth test off (painter's order inside one plane, so no z-fighting), writing depth; objects are
+then drawn with the depth test on.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wzbench import geometry as G
+from wzbench.scenarios import model as M
+from wzbench.sensors import meshes as MS
+from wzbench.sensors import semantic as S
+
+INSTANCE_FLOATS = 10  # x, y, yaw, knocked, sx, sy, sz, tint, height, width
+ASPHALT_COL = (0.23, 0.23, 0.24)
+SHOULDER_COL = (0.33, 0.32, 0.31)
+OFFROAD_COL = {"town01": (0.28, 0.36, 0.18), "town02": (0.30, 0.35, 0.2), "town03": (0.42, 0.41, 0.39),
+               "town04": (0.32, 0.38, 0.2), "town05": (0.36, 0.38, 0.3), "town10": (0.45, 0.44, 0.42)}
+LINE_WHITE = (0.9, 0.9, 0.88)
+LINE_YELLOW = (0.92, 0.68, 0.1)
+DASH, GAP = 3.0, 9.0  # m (10 ft line, 30 ft gap)
+LINE_W = 0.15
+SIMPLIFY_TOL = 0.02  # m
+
+
+def _flat_tris(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, colour, mat, sem) -> np.ndarray:
+    """Quads (a, b, c, d) of (N, 2) ground points at z = 0 -> (6N, 11) vertices with an up normal."""
+    q = np.stack([a, b, c, a, c, d], axis=1).reshape(-1, 2)
+    out = np.zeros((len(q), 11), dtype=np.float32)
+    out[:, 0:2] = q
+    out[:, 5] = 1.0
+    out[:, 6:9] = colour
+    out[:, 9] = mat
+    out[:, 10] = sem
+    return out
+
+
+def _frame(pts: np.ndarray):
+    """Unit right normals (bisectors at inner vertices) and arc length of a polyline."""
+    d = np.diff(pts, axis=0)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    t = np.concatenate([d[:1], d[:-1] + d[1:], d[-1:]])
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    return np.column_stack([-t[:, 1], t[:, 0]]), G.cumulative_length(pts)
+
+
+def _strip(pts, nrm, d0: float, d1: float, colour, mat, sem) -> np.ndarray:
+    left, right = pts + d0 * nrm, pts + d1 * nrm
+    return _flat_tris(left[:-1], left[1:], right[1:], right[:-1], colour, mat, sem)
+
+
+def _dashed(pts, nrm, s, d0, d1, colour, mat, sem) -> np.ndarray:
+    out = []
+    period = DASH + GAP
+    starts = np.arange(0.0, s[-1], period)
+    k = np.array([0.0, 1.0])
+    for s0 in starts:
+        ss = s0 + k * min(DASH, s[-1] - s0)
+        if ss[-1] - ss[0] < 0.2:
+            continue
+        p = np.column_stack([np.interp(ss, s, pts[:, 0]), np.interp(ss, s, pts[:, 1])])
+        nn = np.column_stack([np.interp(ss, s, nrm[:, 0]), np.interp(ss, s, nrm[:, 1])])
+        nn /= np.linalg.norm(nn, axis=1, keepdims=True)
+        out.append(_strip(p, nn, d0, d1, colour, mat, sem))
+    return np.concatenate(out) if out else np.zeros((0, 11), np.float32)
+
+
+def _line(pts, nrm, s, offset: float, kind: str) -> np.ndarray:
+    mk, sem = MS.MARKING, S.MARKING
+    h = LINE_W / 2
+    if kind == "solid_white":
+        return _strip(pts, nrm, offset - h, offset + h, LINE_WHITE, mk, sem)
+    if kind == "dashed_white":
+        return _dashed(pts, nrm, s, offset - h, offset + h, LINE_WHITE, mk, sem)
+    if kind == "solid_yellow":
+        return _strip(pts, nrm, offset - h, offset + h, LINE_YELLOW, mk, sem)
+    if kind == "double_yellow":
+        return np.concatenate([_strip(pts, nrm, offset - 0.22, offset - 0.1, LINE_YELLOW, mk, sem),
+                               _strip(pts, nrm, offset + 0.1, offset + 0.22, LINE_YELLOW, mk, sem)])
+    return np.zeros((0, 11), np.float32)
+
+
+def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
+    """(V, 11) triangles of the z = 0 layers in drawing order: off-road, shoulders, lanes, markings."""
+    allpts = np.concatenate([G.as_points(ln.centre) for ln in layout.road.lanes])
+    lo, hi = allpts.min(axis=0) - margin, allpts.max(axis=0) + margin
+    ground = _flat_tris(np.array([lo]), np.array([[hi[0], lo[1]]]), np.array([hi]), np.array([[lo[0], hi[1]]]),
+                        OFFROAD_COL.get(layout.town, OFFROAD_COL["town01"]), MS.GRASS, S.OFFROAD)
+    shoulders, lanes, lines = [], [], []
+    for ln in layout.road.lanes:
+        dense = G.resample(ln.centre, 1.0)
+        if len(dense) < 2:
+            continue
+        pts = G.simplify(dense, SIMPLIFY_TOL)  # straight runs -> one quad; curves keep ~2 cm chords
+        nrm, s = _frame(pts)
+        hw = ln.width / 2
+        if ln.kind == "shoulder":
+            shoulders.append(_strip(pts, nrm, -hw, hw, SHOULDER_COL, MS.ASPHALT, S.SHOULDER))
+        else:
+            lanes.append(_strip(pts, nrm, -hw, hw, ASPHALT_COL, MS.ASPHALT, S.ROAD))
+        lines.append(_line(pts, nrm, s, -hw + LINE_W / 2, ln.left_line))
+        lines.append(_line(pts, nrm, s, hw - LINE_W / 2, ln.right_line))
+    return np.concatenate([ground, *shoulders, *lanes, *lines]).astype(np.float32)
+
+
+class Group:
+    """One instanced mesh kind and the rows of the world table (devices or props) it draws."""
+
+    def __init__(self, name: str, mesh: np.ndarray, nominal, rows: np.ndarray | None = None):
+        self.name = name
+        self.mesh = mesh
+        self.nominal = np.asarray(nominal, dtype=np.float32)  # length, width, height
+        self.rows = rows  # indices into world.devices / world.props (None: traffic)
+        self.data = np.zeros((0, INSTANCE_FLOATS), dtype=np.float32)
+        self.radius = float(0.5 * math.hypot(nominal[0], nominal[1]))
+
+
+class Scene:
+    """Built once per World from its layout; :meth:`update` takes the world's current object states."""
+
+    def __init__(self, layout: M.Layout):
+        self.layout = layout
+        self.ground = ground_geometry(layout)
+        self.groups: list[Group] = []
+        dev_types = np.array([d.type for d in layout.devices], dtype=object)
+        self._dev_groups: list[Group] = []
+        for t in M.DEVICE_TYPES:
+            rows = np.flatnonzero(dev_types == t)
+            if len(rows):
+                g = Group("device:" + t, MS.DEVICE_MESHES[t](), MS.nominal_size(t), rows)
+                # nominal (layout) sizes, not the live height that drops when knocked over
+                g.size = np.array([[layout.devices[i].length, layout.devices[i].width, layout.devices[i].height]
+                                   for i in rows], dtype=np.float32)
+                g.tint = np.array([layout.devices[i].device_id % 2 for i in rows], dtype=np.float32)
+                self._dev_groups.append(g)
+        prop_kinds = np.array([p.kind for p in layout.props], dtype=object)
+        self._prop_groups: list[Group] = []
+        for kind in M.PROP_KINDS:
+            rows = np.flatnonzero(prop_kinds == kind)
+            if len(rows):
+                g = Group("prop:" + kind, MS.PROP_MESHES[kind](), MS.nominal_size(kind), rows)
+                g.size = np.array([[layout.props[i].length, layout.props[i].width, layout.props[i].height]
+                                   for i in rows], dtype=np.float32)
+                g.tint = np.array([(layout.props[i].prop_id * 7) % 6 for i in rows], dtype=np.float32)
+                self._prop_groups.append(g)
+        self.traffic_group = Group("traffic", MS.car(), MS.nominal_size("car"))
+        self.max_traffic = max(1, len(layout.traffic))
+        self.groups = self._dev_groups + self._prop_groups + [self.traffic_group]
+        self.version = 0
+
+    @staticmethod
+    def _fill(g: Group, xy, yaw, knocked) -> None:
+        n = len(g.rows)
+        d = np.empty((n, INSTANCE_FLOATS), dtype=np.float32)
+        d[:, 0:2] = xy[g.rows]
+        d[:, 2] = yaw[g.rows]
+        d[:, 3] = knocked[g.rows] if knocked is not None else 0.0
+        d[:, 4:7] = g.size / g.nominal
+        d[:, 7] = g.tint
+        d[:, 8] = g.size[:, 2]
+        d[:, 9] = g.size[:, 1]
+        g.data = d
+
+    def update(self, devices=None, props=None, traffic=None) -> None:
+        """Take current poses: DeviceArrays-like `devices` / `props` (xy, yaw, knocked) and a traffic list."""
+        if devices is not None:
+            for g in self._dev_groups:
+                self._fill(g, devices.xy, devices.yaw, devices.knocked)
+        if props is not None:
+            for g in self._prop_groups:
+                self._fill(g, props.xy, props.yaw, None)
+        tr = list(traffic or [])
+        g = self.traffic_group
+        d = np.zeros((len(tr), INSTANCE_FLOATS), dtype=np.float32)
+        for k, v in enumerate(tr):
+            d[k] = (v.x, v.y, v.yaw, 0.0, v.length / g.nominal[0], v.width / g.nominal[1], 1.0,
+                    (v.vehicle_id * 5) % 6, g.nominal[2], v.width)
+        g.data = d
+        self.version += 1
+
+    def update_from_world(self, world) -> None:
+        self.update(world.devices, world.props, world.traffic)
+
+    def triangle_count(self) -> int:
+        return (len(self.ground) + sum(len(g.mesh) * len(g.data) for g in self.groups)) // 3
+
+
+# --------------------------------------------------------------------------------------------- GPU side
+IDENTITY = np.array([[0, 0, 0, 0, 1, 1, 1, 0, 1, 1]], dtype=np.float32)
+
+
+class GPUScene:
+    """The scene's buffers in one GL context; per-view instance buffers so views can cull independently."""
+
+    VERT = (("in_pos", 3), ("in_nrm", 3), ("in_col", 3), ("in_mat", 1), ("in_sem", 1))
+    INST = (("i_pose", 4), ("i_scale", 4), ("i_dims", 2))
+    GROUND = (("in_pos", 3), ("in_col", 3), ("in_mat", 1), ("in_sem", 1))
+
+    @staticmethod
+    def _fmt(prog, attrs, suffix=""):
+        """Buffer format naming only the attributes the program kept (the compiler drops unused ones)."""
+        parts, names = [], []
+        for name, n in attrs:
+            if name in prog:
+                parts.append(f"{n}f")
+                names.append(name)
+            else:
+                parts.append(f"{4 * n}x")
+        return (" ".join(parts) + suffix, *names)
+
+    def __init__(self, ctx, scene: Scene):
+        self.ctx = ctx
+        self.scene = scene
+        g = scene.ground
+        self.ground_vbo = ctx.buffer(np.ascontiguousarray(np.concatenate([g[:, 0:3], g[:, 6:11]], axis=1)).tobytes())
+        self.ground_n = len(scene.ground)
+        self.ident = ctx.buffer(IDENTITY.tobytes())
+        self.mesh_vbo = {g.name: ctx.buffer(g.mesh.tobytes()) for g in scene.groups}
+        self.inst: dict[tuple, object] = {}  # (group, view) -> buffer
+        self.cap: dict[tuple, int] = {}
+        self.vaos: dict[tuple, object] = {}
+
+    def _vao(self, prog, key, vbo, inst):
+        k = (id(prog), key)
+        vao = self.vaos.get(k)
+        if vao is None:
+            vao = self.ctx.vertex_array(prog, [(vbo, *self._fmt(prog, self.VERT)),
+                                               (inst, *self._fmt(prog, self.INST, "/i"))])
+            self.vaos[k] = vao
+        return vao
+
+    def draw_ground(self, prog) -> None:
+        k = (id(prog), "ground")
+        vao = self.vaos.get(k)
+        if vao is None:
+            vao = self.vaos[k] = self.ctx.vertex_array(prog, [(self.ground_vbo, *self._fmt(prog, self.GROUND))])
+        vao.render()
+
+    def _instances(self, g: Group, view, data: np.ndarray):
+        key = (g.name, view)
+        n = len(data)
+        buf = self.inst.get(key)
+        if buf is None or self.cap[key] < n:
+            cap = max(n, 16, 2 * self.cap.get(key, 0))
+            if buf is not None:
+                buf.release()
+                for k in [k for k in self.vaos if k[1] == key]:
+                    self.vaos.pop(k).release()
+            buf = self.ctx.buffer(reserve=cap * INSTANCE_FLOATS * 4, dynamic=True)
+            self.inst[key], self.cap[key] = buf, cap
+        if n:
+            buf.write(np.ascontiguousarray(data).tobytes())
+        return buf
+
+    def draw_objects(self, prog, view, cull=None) -> int:
+        """Draw every group's instances; `cull(xy (N, 2), radius) -> bool mask` keeps the visible ones."""
+        drawn = 0
+        for g in self.scene.groups:
+            data = g.data
+            if not len(data):
+                continue
+            if cull is not None:
+                data = data[cull(data[:, 0:2], g.radius * float(max(data[:, 4:7].max(), 1.0)))]
+                if not len(data):
+                    continue
+            buf = self._instances(g, view, data)
+            self._vao(prog, (g.name, view), self.mesh_vbo[g.name], buf).render(instances=len(data))
+            drawn += len(data)
+        return drawn
