@@ -103,8 +103,9 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
             shoulders.append(_strip(pts, nrm, -hw, hw, SHOULDER_COL, MS.ASPHALT, S.SHOULDER))
         else:
             lanes.append(_strip(pts, nrm, -hw, hw, ASPHALT_COL, MS.ASPHALT, S.ROAD))
-        lines.append(_line(pts, nrm, s, -hw + LINE_W / 2, ln.left_line))
-        lines.append(_line(pts, nrm, s, hw - LINE_W / 2, ln.right_line))
+        # centred on the lane edge, so the lines of two lanes sharing a boundary coincide
+        lines.append(_line(pts, nrm, s, -hw, ln.left_line))
+        lines.append(_line(pts, nrm, s, hw, ln.right_line))
     return np.concatenate([ground, *shoulders, *lanes, *lines]).astype(np.float32)
 
 

@@ -1,0 +1,124 @@
+"""`wzbench sensors preview`: camera / depth / semantic PNGs, a LiDAR bird's-eye PNG and the LiDAR raster for
+one layout and weather, from a pose on the route looking into the work zone."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from wzbench import geometry as G
+from wzbench.errors import InputError
+from wzbench.sensors import semantic as S
+
+LAYOUT_DIR = Path("scenarios/layouts")
+
+
+def load(layout_ref: str):
+    from wzbench.scenarios.layout_io import load_layout
+
+    p = Path(layout_ref)
+    if not p.suffix:
+        p = LAYOUT_DIR / f"{layout_ref}.json"
+    if not p.is_file():
+        known = sorted(q.stem for q in LAYOUT_DIR.glob("*.json"))[:4]
+        raise InputError("--layout", layout_ref, f"no layout file {p} (ids like {', '.join(known)}, ...)")
+    return load_layout(p)
+
+
+def preview_pose(layout, before: float = 30.0) -> tuple[float, float, float]:
+    """A route pose `before` metres ahead of the route point nearest to the first work-zone device."""
+    route = G.as_points(layout.route.waypoints)
+    if layout.devices:
+        dev = np.array([[d.x, d.y] for d in layout.devices])
+        dist = np.hypot(route[:, None, 0] - dev[None, :, 0], route[:, None, 1] - dev[None, :, 1]).min(axis=1)
+        i = int(np.flatnonzero(dist <= dist.min() + 2.0)[0])
+    else:
+        i = len(route) // 2
+    s = G.cumulative_length(route)
+    j = int(np.searchsorted(s, max(0.0, s[i] - before)))
+    j = min(j, len(route) - 2)
+    d = route[j + 1] - route[j]
+    return float(route[j, 0]), float(route[j, 1]), math.atan2(d[1], d[0])
+
+
+def depth_png(depth: np.ndarray) -> np.ndarray:
+    d = np.clip(np.log(np.maximum(depth, 0.5)) / np.log(200.0), 0, 1)
+    g = (255 * (1 - d)).astype(np.uint8)
+    return np.stack([g, g, g], axis=-1)
+
+
+def bev_png(points: np.ndarray, tags: np.ndarray, size: int = 400, metres: float = 100.0) -> np.ndarray:
+    img = np.full((size, size, 3), 20, dtype=np.uint8)
+    mpp = metres / size
+    # x forward = up, y right = right, sensor at the bottom third
+    c = (points[:, 1] / mpp + size / 2).astype(int)
+    r = (size * 0.75 - points[:, 0] / mpp).astype(int)
+    ok = (c >= 0) & (c < size) & (r >= 0) & (r < size)
+    col = S.PALETTE[tags[ok]]
+    ground = np.isin(tags[ok], [S.ROAD, S.SHOULDER, S.OFFROAD])
+    col[ground] = (col[ground] * 0.45).astype(np.uint8)
+    img[r[ok], c[ok]] = col
+    return img
+
+
+def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768, height: int = 432,
+                seed: int = 0) -> list[Path]:
+    from PIL import Image
+
+    from wzbench.agent import CAMERA, LIDAR, SensorSpec
+    from wzbench.sensors.renderer import Renderer
+    from wzbench.sensors.weather import weather_params
+    from wzbench.sim import compile
+
+    layout = load(layout_ref)
+    weather_params(weather)  # validates the id
+    world = compile(layout, seed, weather=weather if weather in ("clear_day", "foggy_dusk", "storm_night")
+                    else "clear_day")
+    world.ego.x, world.ego.y, world.ego.yaw = preview_pose(layout)
+    specs = [SensorSpec(CAMERA, "front", 1.6, 0.0, 1.7, pitch=-15.0, width=width, height=height, fov=90.0,
+                        params={"outputs": ["rgb", "depth", "semantic"]}),
+             SensorSpec(LIDAR, "lidar", 1.6, 0.0, 1.7, params={"preset": "perception", "semantic": True,
+                                                                "raster_camera": "front"})]
+    r = Renderer(specs, layout, weather=weather, seed=seed)
+    data = r.render(world)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cam, lid = data["front"], data["lidar"]
+    files = {"camera.png": cam["rgb"][..., [2, 1, 0]], "depth.png": depth_png(cam["depth"]),
+             "semantic.png": S.colourise(cam["semantic"]), "lidar_bev.png": bev_png(lid["points"], lid["tags"]),
+             "lidar_raster.png": (lid["raster"] * 255).astype(np.uint8)}
+    paths = []
+    for name, img in files.items():
+        p = out / name
+        Image.fromarray(np.ascontiguousarray(img)).save(p)
+        paths.append(p)
+    return paths
+
+
+def add_parser(subparsers) -> None:
+    sp = subparsers.add_parser("sensors", help="camera / LiDAR sensor tools")
+    sub = sp.add_subparsers(dest="sensors_cmd", required=True)
+    p = sub.add_parser("preview", help="render camera, depth, semantic, LiDAR BEV and raster PNGs for a layout")
+    p.add_argument("--layout", required=True, help="layout id (scenarios/layouts/<id>.json) or a JSON path")
+    p.add_argument("--weather", default="clear_day", help="clear_day | foggy_dusk | storm_night | a dataset "
+                                                          "condition such as dusk_heavy_rain")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--width", type=int, default=768)
+    p.add_argument("--height", type=int, default=432)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_preview)
+
+
+def cmd_preview(args) -> int:
+    import sys
+
+    from wzbench.sensors.gl import RendererUnavailable
+
+    try:
+        paths = run_preview(args.layout, args.weather, args.out, args.width, args.height, args.seed)
+    except RendererUnavailable as exc:
+        print(f"wzbench: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
+    return 0
