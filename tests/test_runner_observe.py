@@ -85,3 +85,37 @@ def test_lower_decision_rate_holds_the_control_between_calls():
     assert [t for _, t in HalfRate.calls] == pytest.approx([0.1 * k for k in range(10)])
     assert info == {"sensors": [SPEEDOMETER], "track": "SENSORS"}
     assert rec["track"] == "SENSORS" and rec["meta"]["duration_game"] == 1.0
+
+
+class CameraLidar:
+    track = "SENSORS"
+    decision_hz = 10.0
+    shapes: list = []
+
+    def sensors(self):
+        return [SensorSpec(CAMERA, "front", 1.6, 0.0, 1.7, pitch=-15.0, width=96, height=54, fov=90.0),
+                {"type": "sensor.lidar.ray_cast", "id": "util", "preset": "utility"}]
+
+    def setup(self, plan, config):
+        CameraLidar.shapes = []
+
+    def run_step(self, obs, timestamp):
+        img, pts = obs["front"][1], obs["util"][1]
+        CameraLidar.shapes.append((img.shape, img.dtype.name, pts.shape[1], obs["front"][0]))
+        return Control(throttle=0.4)
+
+    def destroy(self):
+        pass
+
+
+def test_camera_and_lidar_reach_the_agent_through_the_renderer():
+    from wzbench.agent import AgentSpec
+    from wzbench.runner.episode import RouteTask, run_route
+
+    task = RouteTask(route_id=1, repetition=0, seed=0, layout_path=str(LAYOUT), scenario_name="WorkZone_0",
+                     town="town01", weather_id="storm_night", weather={},
+                     agent=AgentSpec("cam", f"{__name__}:CameraLidar"), tick_cap=8)
+    rec, info = run_route(task)
+    assert rec["status"] == "Failed - TickRuntime", rec["fault"]
+    assert CameraLidar.shapes == [((54, 96, 4), "uint8", 4, f) for f in (0, 2, 4, 6)]
+    assert info["sensors"] == [CAMERA, "sensor.lidar.ray_cast"]
