@@ -1,31 +1,89 @@
 """Camera + LiDAR capture for the dataset through wzbench.sensors (the paper's rig, sensors-and-control.md).
 
-`SensorRig(layout, weather, width, height, seed).capture((x, y, yaw))` -> dict with `rgb` (H, W, 3) uint8,
-`depth` (H, W) float32 z-depth (m), `lidar` (N, 4) float32 x y z intensity in the LiDAR frame, `lidar_tags`
-(N,) uint8, `raster` (3, H, W) float32 and `raster_u8` (H, W, 3) uint8 (the LiDAR raster as an 8-bit image).
+`SensorRig(layout, weather, width, height, seed).capture((x, y, yaw), frame)` -> dict with `rgb` (H, W, 3)
+uint8, `depth` (H, W) float32 planar z-depth (m), and, when the sensor suite provides a LiDAR, `lidar` (N, 4)
+float32 x y z intensity in the LiDAR frame (mount (1.6, 0, 1.7), level), `lidar_tags` (N,) uint8, `raster_u8` (H, W, 3) uint8 (the LiDAR
+raster: depth clip(d,0,60)/60, height clip((h+1)/4,0,1), hit mask, as 8-bit channels).
+
+Built on the suite's scene / camera classes (wzbench.sensors.scene, wzbench.sensors.camera); one GL context
+per worker process (LP_NUM_THREADS=1).
 """
 from __future__ import annotations
 
+import numpy as np
+
 from wzbench.errors import InputError
+from wzbench.wave.camera import Camera as PinholeCamera
 
 
 def check_sensors() -> None:
     """InputError with one line when the sensor suite (wzbench.sensors) cannot be used."""
     try:
-        import wzbench.sensors  # noqa: F401
-        from wzbench.sensors import Renderer  # noqa: F401
+        from wzbench.sensors.camera import Camera  # noqa: F401
+        from wzbench.sensors.gl import context
+        from wzbench.sensors.scene import GPUScene, Scene  # noqa: F401
     except ImportError as exc:
-        raise InputError("wzbench.sensors", "import", f"camera / LiDAR capture is not available ({exc}); "
+        raise InputError("wzbench.sensors", "import", f"camera capture is not available ({exc}); "
                                                        "use --no-sensors for annotations only")
+    try:
+        context()
+    except Exception as exc:  # RendererUnavailable: one line naming the missing package
+        raise InputError("wzbench.sensors", "OpenGL", str(exc).splitlines()[0])
 
 
-class SensorRig:  # filled in against the wzbench.sensors API
+class SensorRig:
     def __init__(self, layout, weather: dict, width: int, height: int, seed: int = 0):
         check_sensors()
-        raise InputError("wzbench.sensors", "api", "the sensor suite's API is not wired into wzbench.wave yet")
+        from wzbench.sensors.camera import Camera
+        from wzbench.sensors.gl import context
+        from wzbench.sensors.scene import GPUScene, Scene
 
-    def capture(self, pose):
-        raise NotImplementedError
+        self.scene = Scene(layout)
+        devs, props = _arrays(layout)
+        self.scene.update(devs, props, [])
+        self.gpu = GPUScene(context(), self.scene)
+        self.camera = Camera(self.gpu, width, height, 90.0, weather=weather, seed=seed, view_key="wave")
+        self.pinhole = PinholeCamera(width, height)
+        self.lidar = None
+        self._raster = None
+        try:  # the suite's perception LiDAR (64 ch, +10/-30 deg, 100 m, ~16k points)
+            from wzbench.sensors.lidar import Lidar, lidar_raster as suite_raster
+
+            self.lidar = Lidar(self.gpu, weather=weather, seed=seed, view_key="wave_lidar")
+            self._raster = suite_raster
+        except ImportError:
+            self.lidar = None
+
+    def capture(self, pose, frame: int = 0) -> dict:
+        x, y, yaw = pose
+        out = self.camera.render(x, y, yaw, frame, outputs=("rgb", "depth"))
+        res = {"rgb": np.ascontiguousarray(out["rgb"][..., [2, 1, 0]]), "depth": out["depth"]}
+        if self.lidar is not None:
+            from wzbench.sensors import rig
+
+            pts, tags = self.lidar.sweep(x, y, yaw, frame)
+            res["lidar"] = np.asarray(pts, np.float32)  # sensor frame (mount 1.6, 0, 1.7, level)
+            res["lidar_tags"] = np.asarray(tags, np.uint8)
+            r = self._raster(pts, rig.DEFAULT_LIDAR_MOUNT, rig.DEFAULT_CAMERA_MOUNT, self.pinhole.width,
+                             self.pinhole.height, 90.0)
+            res["raster_u8"] = np.ascontiguousarray((r * 255 + 0.5).astype(np.uint8))
+        return res
 
     def close(self) -> None:
-        pass
+        for obj in (self.camera, self.lidar):
+            try:
+                obj.release()
+            except Exception:  # noqa: BLE001
+                pass
+
+
+def _arrays(layout):
+    import math
+    from types import SimpleNamespace
+
+    def cols(items):
+        xy = np.array([[o.x, o.y] for o in items], float).reshape(-1, 2)
+        yaw = np.array([math.radians(o.yaw_deg) for o in items], float)
+        return SimpleNamespace(xy=xy, yaw=yaw, knocked=np.zeros(len(items)))
+
+    return cols(layout.devices), cols(layout.props)

@@ -15,8 +15,8 @@ Output (DATA/): images/<name>.png (RGB), annotations/<name>.json (paper's schema
 (points float32 (N, 4) x y z intensity in the LiDAR frame, tags uint8), raster/<name>.png (LiDAR raster: depth
 clip(d,0,60)/60, height clip((h+1)/4,0,1), hit mask as 8-bit RGB), manifest.json, splits.json. The annotation
 JSON is written last (atomically), so a frame is finished exactly when its annotation exists; a rerun skips
-finished frames. --limit N keeps the first N frames of a round-robin over the sequences (frame 0 of every
-sequence, then frame 1, ...), so a small sample spans all layouts, conditions and device types.
+finished frames. --limit N gives each sequence a quota by a round-robin over the sequences and spreads it
+evenly along the sequence, so a small sample spans all layouts, conditions, device types and zone parts.
 """
 from __future__ import annotations
 
@@ -158,6 +158,10 @@ def select_frames(plan: list[Sequence], limit: int | None) -> dict[int, list[int
                 if taken >= limit:
                     break
         depth += 1
+    # spread each sequence's quota evenly along it (start, work zone, split, end), not only its first frames
+    for i, idx in out.items():
+        n, q = plan[i].n_frames, len(idx)
+        out[i] = sorted({int(round(v)) for v in np.linspace(0, n - 1, q)}) if q > 1 else [n // 2]
     return out
 
 
@@ -238,12 +242,13 @@ class SequenceWorker:
             name = seq.frame_name(i)
             depth = None
             if self.cfg.sensors:
-                cap = self._rig.capture(pose.as_tuple())
+                cap = self._rig.capture(pose.as_tuple(), i)
                 depth = cap["depth"]
                 _atomic_bytes(self.out / "images" / f"{name}.png", _png_bytes(cap["rgb"]))
-                _atomic_bytes(self.out / "raster" / f"{name}.png", _png_bytes(cap["raster_u8"]))
-                _atomic_bytes(self.out / "lidar" / f"{name}.npz",
-                              _npz_bytes(points=cap["lidar"].astype(np.float32), tags=cap["lidar_tags"]))
+                if "lidar" in cap:
+                    _atomic_bytes(self.out / "raster" / f"{name}.png", _png_bytes(cap["raster_u8"]))
+                    _atomic_bytes(self.out / "lidar" / f"{name}.npz",
+                                  _npz_bytes(points=cap["lidar"].astype(np.float32), tags=cap["lidar_tags"]))
             md = {"frame_id": i, "workzone_scenario_number": seq.layout_key, "Time": time_of_day, "Rain": rain,
                   "Work_zone_object": seq.device_type, "condition": seq.condition, "town": seq.town,
                   "family": seq.family, "layout_id": seq.layout_key, "layout_seed": seq.layout_seed,

@@ -74,16 +74,8 @@ def fit_cubic(x: np.ndarray, y: np.ndarray) -> list[float]:
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     deg = int(min(3, len(x) - 1))
-    # centre and scale for conditioning, then expand back to raw-x coefficients
-    x0 = float(x.mean())
-    s = float(max(np.ptp(x), 1e-6)) / 2
-    p = np.polyfit((x - x0) / s, y, deg)  # highest degree first
-    # expand p(u) with u = (x - x0)/s
-    poly = np.poly1d([0.0])
-    u = np.poly1d([1.0 / s, -x0 / s])
-    for k, c in enumerate(p[::-1]):
-        poly = poly + c * u**k
-    coeffs = np.concatenate([np.zeros(4 - len(poly.coeffs)), poly.coeffs])[-4:]
+    p = np.polyfit(x, y, deg)  # polyfit scales the Vandermonde columns itself; highest degree first
+    coeffs = np.concatenate([np.zeros(3 - deg), p])
     return [float(v) for v in coeffs]
 
 
