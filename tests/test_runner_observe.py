@@ -3,7 +3,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from wzbench import sim

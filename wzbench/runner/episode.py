@@ -252,6 +252,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         hasher = TrajectoryHash()
         frames: deque | None = deque(maxlen=VIDEO_MAX_FRAMES) if task.videos in ("failed", "all") else None
         control = Control()
+        notes: list[str] = []  # non-fatal problems, appended to the record's fault text
         tick = 0
         while True:
             if tick % every == 0:
@@ -283,17 +284,23 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 done = evaluator.step(tick, tick * DT, x, y, yaw, speed, events)
                 zone.update(DT, x, y, yaw, speed, evaluator.moved, evaluator.completion.index, events,
                             ego.length, ego.width)
-                if frames is not None and (tick % VIDEO_EVERY == 0 or done):
-                    frames.append(world.render_topdown(VIDEO_PX, VIDEO_PX, VIDEO_MPP, (x, y)))
             except Exception as exc:
                 evaluator.abort(C.SIM_CRASHED)
                 fault = _fault_text(exc)
                 break
+            if frames is not None and (tick % VIDEO_EVERY == 0 or done):
+                try:
+                    frames.append(world.render_topdown(VIDEO_PX, VIDEO_PX, VIDEO_MPP, (x, y)))
+                except Exception as exc:  # a video is a convenience: the route goes on without one
+                    frames = None
+                    notes.append(f"video: {_fault_text(exc)}")
             hb.beat(tick)
             if done:
                 break
         hb.phase(PHASE_SIM)
         destroy_fault = _destroy(agent, limit, task)
+        if destroy_fault:
+            notes.append(f"destroy(): {destroy_fault}")
 
     try:
         world_hash = world.state_hash()
@@ -306,10 +313,9 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
     if frames and (task.videos == "all" or (task.videos == "failed" and failed)) and task.video_dir:
         try:
             video = write_gif(list(frames), Path(task.video_dir) / f"{task.key}.gif")
-        except Exception as exc:  # a video is a convenience; never lose the record for it
-            fault = (fault + "; " if fault else "") + f"video: {_fault_text(exc)}"
-    if destroy_fault:
-        fault = (fault + "; " if fault else "") + f"destroy(): {destroy_fault}"
+        except Exception as exc:  # never lose the record for a video
+            notes.append(f"video: {_fault_text(exc)}")
+    fault = "; ".join(([fault] if fault else []) + notes)
     extras = _extras(task, zone.result(), hasher.finish(world_hash), evaluator.outside.percentage, tick, fault,
                      video, info["track"])
     rec = make_record(route_id=task.route_id, repetition=task.repetition, scenario_name=task.scenario_name,

@@ -30,7 +30,6 @@ class WorkZoneMetrics:
         self.zone_limit = float(layout.work_zone.speed_limit)
         self.current_devices = current_devices or (lambda: devices)
         self.types = {int(i): str(t) for i, t in zip(devices.ids, devices.types)}
-        n = len(self.types)
         self.length = [float(v) for v in devices.length]
         self.width = [float(v) for v in devices.width]
         self.radius = [0.5 * math.hypot(a, b) for a, b in zip(self.length, self.width)]
