@@ -1,0 +1,127 @@
+"""LiDAR: a cone at a known range with the right tag, exact ground, weather loss, determinism, raster; the
+Renderer through the runner's Observer; the dataset weather mapping; the preview command."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_fixtures import single_object_layout
+from wzbench.sensors import semantic as S
+
+pytest.importorskip("moderngl")
+from wzbench.sensors.gl import RendererUnavailable, context  # noqa: E402
+
+try:
+    context()
+except RendererUnavailable as exc:  # pragma: no cover
+    pytest.skip(str(exc), allow_module_level=True)
+
+from wzbench.agent import CAMERA, IMU, LIDAR, SPEEDOMETER, GNSS, SensorSpec  # noqa: E402
+from wzbench.sensors.lidar import PRESETS, Lidar, LidarConfig, lidar_raster  # noqa: E402
+from wzbench.sensors.scene import GPUScene, Scene  # noqa: E402
+from wzbench.sensors.weather import DATASET_CONDITIONS, dataset_weather  # noqa: E402
+from wzbench.sim import compile  # noqa: E402
+
+from test_sensors_camera import CONE_X, CONE_Y, EGO, cone_radius  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def world():
+    return compile(single_object_layout("traffic_cone", CONE_X, CONE_Y), 0, traffic=False)
+
+
+@pytest.fixture(scope="module")
+def gpu(world):
+    scene = Scene(world.layout)
+    scene.update_from_world(world)
+    return GPUScene(context(), scene)
+
+
+def test_cone_at_known_range_with_tag(gpu):
+    lid = Lidar(gpu, PRESETS["perception"])
+    pts, tags = lid.sweep(*EGO)
+    assert pts.dtype == np.float32 and pts.shape[1] == 4 and len(tags) == len(pts)
+    assert 8000 < len(pts) <= 16384
+    cone = pts[tags == S.DEVICE_IDS["traffic_cone"]].astype(float)
+    assert len(cone) >= 2
+    # back to the world: every cone return lies on the cone's surface
+    wx, wy, wz = EGO[0] + 1.6 + cone[:, 0], EGO[1] + cone[:, 1], 1.7 + cone[:, 2]
+    radial = np.hypot(wx - CONE_X, wy - CONE_Y)
+    assert np.all(np.abs(radial - np.array([cone_radius(z) for z in wz])) < 0.05)
+    rng = np.linalg.norm(cone[:, :3], axis=1)
+    expected = np.hypot(CONE_X - cone_radius(0.4) - (EGO[0] + 1.6), 1.3)
+    assert abs(rng.min() - expected) < 0.1
+    # the road plane is exact: z = -1.7 in the sensor frame
+    road = pts[tags == S.ROAD]
+    assert np.abs(road[:, 2] + 1.7).max() < 1e-3
+    assert ((pts[:, 3] >= 0) & (pts[:, 3] <= 1)).all()
+
+
+def test_lidar_config_and_weather(gpu):
+    util = LidarConfig.from_params({"preset": "utility"})
+    assert util.channels == 32
+    cfg = LidarConfig.from_params({"channels": 16, "points_per_second": 20 * 16 * 100, "range": 50})
+    assert (cfg.channels, cfg.points_per_sweep, cfg.range) == (16, 1600, 50.0)
+    clear = Lidar(gpu, PRESETS["utility"]).sweep(*EGO)[0]
+    fog = Lidar(gpu, PRESETS["utility"], weather="foggy_dusk").sweep(*EGO)[0]
+    storm = Lidar(gpu, PRESETS["utility"], weather="storm_night", seed=3)
+    s1, t1 = storm.sweep(*EGO, frame=4)
+    s2, t2 = Lidar(gpu, PRESETS["utility"], weather="storm_night", seed=3).sweep(*EGO, frame=4)
+    assert len(fog) < 0.8 * len(clear) and len(s1) < len(clear)
+    far = lambda p: (np.linalg.norm(p[:, :3], axis=1) > 30).mean()  # noqa: E731
+    assert far(fog) < far(clear)
+    assert np.array_equal(s1, s2) and np.array_equal(t1, t2)
+    assert not np.array_equal(s1[:100], storm.sweep(*EGO, frame=5)[0][:100])
+
+
+def test_raster(gpu):
+    lid = Lidar(gpu, PRESETS["perception"])
+    pts, _ = lid.sweep(*EGO)
+    ras = lidar_raster(pts, lid.mount, (1.6, 0, 1.7, 0, -15, 0), 192, 108, 90.0)
+    assert ras.shape == (108, 192, 3) and ras.dtype == np.float32
+    hit = ras[..., 2] == 1
+    assert hit.sum() > 500
+    assert (ras[..., :2] >= 0).all() and (ras[..., :2] <= 1).all()
+    # ground hits: height 0 -> (0 + 1) / 4
+    assert np.median(ras[..., 1][hit]) == pytest.approx(0.25, abs=0.02)
+
+
+def test_renderer_through_observer(world):
+    from wzbench.runner.observe import Observer
+    from wzbench.scenarios.model import WEATHERS
+
+    specs = [SensorSpec(CAMERA, "front", 1.6, 0, 1.7, pitch=-15, width=192, height=108, fov=90),
+             SensorSpec(CAMERA, "ids", 1.6, 0, 1.7, pitch=-15, width=96, height=54, fov=90,
+                        params={"outputs": ["depth", "semantic"]}),
+             SensorSpec(LIDAR, "lidar", 1.6, 0, 1.7, params={"preset": "perception", "raster_camera": "front"}),
+             SensorSpec(LIDAR, "util", params={"preset": "utility"}),
+             SensorSpec(SPEEDOMETER, "speed"), SensorSpec(IMU, "imu"), SensorSpec(GNSS, "gnss")]
+    obs = Observer(specs, world, world.layout, WEATHERS["storm_night"], 0).observe(0, 0.0)
+    assert obs["front"][1].shape == (108, 192, 4) and obs["front"][1].dtype == np.uint8
+    assert set(obs["ids"][1]) == {"depth", "semantic"}
+    assert obs["lidar"][1]["raster"].shape == (108, 192, 3)
+    util = obs["util"][1]
+    assert util.shape[1] == 4
+    # utility LiDAR on the roof mast: the road stays below the BF++ governor's z window
+    assert util[:, 2].min() < -2.2
+    assert obs["imu"][1].shape == (7,) and len(obs["gnss"][1]) == 3 and "speed" in obs["speed"][1]
+
+
+def test_dataset_conditions():
+    assert len(DATASET_CONDITIONS) == 9
+    w = dataset_weather("dusk", "heavy")
+    assert (w["sun_altitude_angle"], w["precipitation"], w["precipitation_deposits"], w["wetness"],
+            w["cloudiness"]) == (10, 90, 80, 90, 90)
+    assert dataset_weather("night", "medium")["precipitation"] == 50
+    assert dataset_weather("day", "none")["cloudiness"] == 10
+
+
+def test_preview_cli(tmp_path):
+    from wzbench.cli import main
+
+    rc = main(["sensors", "preview", "--layout", "town01_fork_01", "--weather", "storm_night",
+               "--out", str(tmp_path), "--width", "192", "--height", "108"])
+    assert rc == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert names == {"camera.png", "depth.png", "semantic.png", "lidar_bev.png", "lidar_raster.png"}
+    assert main(["sensors", "preview", "--layout", "nope", "--out", str(tmp_path)]) == 2
