@@ -215,3 +215,15 @@ def test_watchdog_blames_by_phase():
     assert _phase_reason(PHASE_AGENT) == C.AGENT_CRASHED
     assert _phase_reason(PHASE_SIM) == C.SIM_CRASHED
     assert math.isfinite(Watchdog().grace)
+
+
+class Exits(_Faulty):
+    def fault(self, obs, t):
+        raise SystemExit(3)
+
+
+def test_agent_calling_sys_exit_is_agent_crashed_in_process(tmp_path):
+    doc, recs, _ = run(tmp_path, "Exits")
+    assert recs["RouteScenario_0_rep0"]["status"] == "Failed - Agent crashed"
+    assert "SystemExit" in recs["RouteScenario_0_rep0"]["fault"]
+    assert recs["RouteScenario_1_rep0"]["status"] == "Perfect"

@@ -232,7 +232,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 every = max(1, int(round(TICK_HZ / hz)))
         except AgentTimeout:
             reason, fault = C.AGENT_SETUP, f"set-up took longer than {task.setup_timeout:g} s"
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # an agent calling sys.exit() is still only the agent's fault
             reason, fault = C.AGENT_SETUP, _fault_text(exc)
         if reason is None:
             hb.phase(PHASE_SIM)
@@ -270,7 +270,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                     evaluator.abort(C.AGENT_CRASHED)
                     fault = f"run_step took longer than {task.agent_timeout:g} s"
                     break
-                except Exception as exc:
+                except (Exception, SystemExit) as exc:
                     evaluator.abort(C.AGENT_CRASHED)
                     fault = _fault_text(exc)
                     break
@@ -341,7 +341,7 @@ def _destroy(agent, limit: _Limit, task: RouteTask) -> str:
         limit.call(task.setup_timeout, agent.destroy)
     except AgentTimeout:
         return "timed out"
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         return _fault_text(exc)
     return ""
 

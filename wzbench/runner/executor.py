@@ -57,14 +57,11 @@ def _die_with_parent() -> None:
 def _safe_run(task: RouteTask, hb: Heartbeat) -> tuple[dict, dict]:
     try:
         return run_route(task, hb)
-    except BaseException as exc:  # the harness itself failed: never lose the route
+    except Exception as exc:  # the harness itself failed: never lose the route (Ctrl-C still stops the run)
         return fault_record(task, C.SIM_CRASHED, f"{type(exc).__name__}: {exc}"[:500]), {}
 
 
 class InProcessExecutor:
-    def __init__(self, watchdog: Watchdog | None = None):
-        self.watchdog = watchdog or Watchdog()
-
     def run(self, tasks: list[RouteTask], on_done: OnDone) -> None:
         pending = deque(tasks)
         while pending:

@@ -11,7 +11,7 @@ import dataclasses
 import hashlib
 import json
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from wzbench import PROTOCOL
@@ -45,8 +45,6 @@ class RunOptions:
     setup_timeout: float = 300.0
     stall_timeout: float = 120.0
     progress: bool = True
-    layouts_dir: str | None = None  # default: <routes dir>/layouts
-    extra_config: dict = field(default_factory=dict)
 
 
 def derive_seed(base: int, route_id: int, repetition: int) -> int:
@@ -108,8 +106,8 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
     from wzbench.scenarios.routes_xml import load_routes
 
     entries = load_routes(o.routes, o.route_ids)
-    layouts_dir = Path(o.layouts_dir) if o.layouts_dir else Path(o.routes).parent / "layouts"
-    config = {**agent.config(_agent_config(o.agent_config)), **o.extra_config}
+    layouts_dir = Path(o.routes).parent / "layouts"
+    config = agent.config(_agent_config(o.agent_config))
     meta_cache: dict[str, dict] = {}
     tasks, schedule = [], []
     video_dir = str(Path(o.out) / "videos") if o.out else None
@@ -195,7 +193,7 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     if o.executor == "ray":
         executor = RayExecutor(max(1, o.workers), o.address, watchdog)
     elif o.workers == 0:
-        executor = InProcessExecutor(watchdog)
+        executor = InProcessExecutor()
     else:
         executor = LocalPoolExecutor(o.workers, watchdog)
     try:
