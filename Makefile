@@ -19,7 +19,7 @@ install: $(BIN)/python
 		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq $(EGL_DEBS) >/dev/null; } || \
 		echo "warning: install the Debian packages $(EGL_DEBS) for the camera / LiDAR sensors"
 	$(BIN)/pip install -q --upgrade pip >/dev/null
-	$(BIN)/pip install -q -e ".[test]"
+	$(BIN)/pip install -q -e ".[test,ray]"
 
 test: install
 	$(BIN)/python -m pytest
