@@ -117,7 +117,6 @@ class Camera:
         self.fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
         ctx.disable(ctx.CULL_FACE | ctx.BLEND)
-        ctx.disable(ctx.DEPTH_TEST)
         prog, sky, gp = self.prog, self.sky, self.ground_prog
         for p in (prog, sky, gp):
             set_lighting(p, self.light, self.seed, frame, (self.width, self.height))
@@ -135,12 +134,14 @@ class Camera:
                 _set(p, f"u_hl_pos{k}", (ego_x + c * hx - s * hy, ego_y + s * hx + c * hy, hz))
             _set(p, "u_hl_dir", (math.cos(pch) * c, math.cos(pch) * s, math.sin(pch)))
             _set(p, "u_hl_right", (-s, c, 0.0))
-        self.sky_vao.render()
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "1"
+        self.fbo.clear(depth=1.0)
         self.gpu.draw_ground(gp)
         ctx.depth_func = "<"
         self.gpu.draw_objects(prog, self.view_key, self._cull(pos, axes[0]))
+        # the sky last, at the far plane: only pixels nothing else covered run its shader
+        ctx.depth_func = "<="
+        self.sky_vao.render()
+        ctx.depth_func = "<"
         out = {}
         w, h = self.width, self.height
         if "rgb" in outputs:

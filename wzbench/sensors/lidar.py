@@ -84,9 +84,9 @@ class Lidar:
         self.v0 = math.tan(math.radians(config.lower_fov)) / math.cos(half) - 0.01
         self.v1 = math.tan(math.radians(config.upper_fov)) / math.cos(half) + 0.01
         if view_px is None:  # pixels finer than the beam spacing (the plane fit makes the exact beam hit)
-            # about 4 pixels per beam across and 2 up; odd width puts a pixel centre on each view's axis
-            w = int(min(1025, max(33, n_az + 1))) | 1
-            h = int(min(512, max(32, 2.0 * config.channels * (self.v1 - self.v0) /
+            # about 2 pixels per beam across and 1.5 up; odd width puts a pixel centre on each view's axis
+            w = int(min(1025, max(33, n_az // 2 + 1))) | 1
+            h = int(min(512, max(32, 1.5 * config.channels * (self.v1 - self.v0) /
                                  max(math.radians(config.upper_fov - config.lower_fov), 1e-3))))
             view_px = (w, h)
         self.vw, self.vh = view_px
@@ -145,8 +145,6 @@ class Lidar:
             prog["u_vp"].write(vp)
             gprog["u_vp"].write(vp)
             ctx.viewport = (k * self.vw, 0, self.vw, self.vh)
-            ctx.enable(ctx.DEPTH_TEST)
-            ctx.depth_func = "1"
             self.gpu.draw_ground(gprog)
             ctx.depth_func = "<"
             self.gpu.draw_objects(prog, (self.view_key, int(k)), self._cull(pos, va, sensor_yaw))

@@ -26,6 +26,7 @@ LINE_YELLOW = (0.92, 0.68, 0.1)
 DASH, GAP = 3.0, 9.0  # m (10 ft line, 30 ft gap)
 LINE_W = 0.15
 SIMPLIFY_TOL = 0.02  # m
+LANE_OVERLAP = 0.05  # m
 
 
 def _flat_tris(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, colour, mat, sem) -> np.ndarray:
@@ -99,14 +100,30 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
         pts = G.simplify(dense, SIMPLIFY_TOL)  # straight runs -> one quad; curves keep ~2 cm chords
         nrm, s = _frame(pts)
         hw = ln.width / 2
+        ov = LANE_OVERLAP  # neighbours overlap a little: no seams from independently simplified edges
         if ln.kind == "shoulder":
-            shoulders.append(_strip(pts, nrm, -hw, hw, SHOULDER_COL, MS.ASPHALT, S.SHOULDER))
+            shoulders.append(_strip(pts, nrm, -hw - ov, hw + ov, SHOULDER_COL, MS.ASPHALT, S.SHOULDER))
         else:
-            lanes.append(_strip(pts, nrm, -hw, hw, ASPHALT_COL, MS.ASPHALT, S.ROAD))
+            lanes.append(_strip(pts, nrm, -hw - ov, hw + ov, ASPHALT_COL, MS.ASPHALT, S.ROAD))
         # centred on the lane edge, so the lines of two lanes sharing a boundary coincide
         lines.append(_line(pts, nrm, s, -hw, ln.left_line))
         lines.append(_line(pts, nrm, s, hw, ln.right_line))
-    return np.concatenate([ground, *shoulders, *lanes, *lines]).astype(np.float32)
+    layers = [ground, *shoulders, *lanes, *lines]
+    return np.concatenate(layers).astype(np.float32)
+
+
+def ground_layers(layout: M.Layout) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Ground triangles and the (first vertex, count) of the off-road, shoulder, lane and marking layers."""
+    g = ground_geometry(layout)
+    sem = g[:, 10]
+    spans, start = [], 0
+    for ids in ((S.OFFROAD,), (S.SHOULDER,), (S.ROAD,), (S.MARKING,)):
+        n = 0
+        while start + n < len(g) and sem[start + n] in ids:
+            n += 1
+        spans.append((start, n))
+        start += n
+    return g, spans
 
 
 class Group:
@@ -126,7 +143,7 @@ class Scene:
 
     def __init__(self, layout: M.Layout):
         self.layout = layout
-        self.ground = ground_geometry(layout)
+        self.ground, self.ground_spans = ground_layers(layout)
         self.groups: list[Group] = []
         dev_types = np.array([d.type for d in layout.devices], dtype=object)
         self._dev_groups: list[Group] = []
@@ -192,6 +209,7 @@ class Scene:
 
 
 # --------------------------------------------------------------------------------------------- GPU side
+LAYER_OFFSETS = (256.0, 0.0, -32.0, -64.0)  # off-road, shoulders, lanes, markings (depth units)
 IDENTITY = np.array([[0, 0, 0, 0, 1, 1, 1, 0, 1, 1]], dtype=np.float32)
 
 
@@ -236,11 +254,22 @@ class GPUScene:
         return vao
 
     def draw_ground(self, prog) -> None:
+        """The z = 0 layers, top layer first, each pulled towards the viewer by a depth offset so that later
+        (lower) layers fail the depth test where an upper one was drawn: every pixel is shaded once."""
         k = (id(prog), "ground")
         vao = self.vaos.get(k)
         if vao is None:
             vao = self.vaos[k] = self.ctx.vertex_array(prog, [(self.ground_vbo, *self._fmt(prog, self.GROUND))])
-        vao.render()
+        ctx = self.ctx
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        # constant offsets (a slope factor would lift the far road over objects); the huge off-road quad is pushed
+        # away, the others pulled forward, with margins above the depth interpolation error of long triangles
+        for level, (first, n) in reversed(list(enumerate(self.scene.ground_spans))):
+            if n:
+                ctx.polygon_offset = (0.0, LAYER_OFFSETS[level])
+                vao.render(vertices=n, first=first)
+        ctx.polygon_offset = (0.0, 0.0)
 
     def _instances(self, g: Group, view, data: np.ndarray):
         key = (g.name, view)

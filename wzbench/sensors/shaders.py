@@ -109,7 +109,7 @@ float beam(vec3 pos, vec3 p, out vec3 L) {
     float h = dot(dir, u_hl_right) / max(dot(dir, u_hl_dir), 0.05);
     float v = dir.z - u_hl_dir.z;
     float lobe = exp(-h * h * 11.0 - v * v * 120.0) * step(0.0, dot(dir, u_hl_dir));
-    return u_hl * 350.0 * lobe / (d2 + 1.0);
+    return u_hl * 150.0 * lobe / (d2 + 1.0);
 }
 float headlight(vec3 pos, vec3 p, vec3 n, vec3 V, float retro) {
     vec3 L;
@@ -258,7 +258,7 @@ float beam(vec3 pos, vec3 p, out vec3 L) {
     float h = dot(dir, u_hl_right) / max(dot(dir, u_hl_dir), 0.05);
     float v = dir.z - u_hl_dir.z;
     float lobe = exp(-h * h * 11.0 - v * v * 120.0) * step(0.0, dot(dir, u_hl_dir));
-    return u_hl * 350.0 * lobe / (d2 + 1.0);
+    return u_hl * 150.0 * lobe / (d2 + 1.0);
 }
 float hl_ground(vec3 pos, vec3 p, vec3 V, float retro) {
     vec3 L;
