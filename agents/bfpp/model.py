@@ -45,6 +45,7 @@ class BFPPConfig:
     ffn: int = 512
     dropout: float = 0.1
     refine_hidden: int = 128
+    refine_channels: int = 32  # stride-4/8/16 maps are projected to this width before curve sampling
     refine_stages: int = 2
     lidar_widths: tuple[int, ...] = (16, 32, 64, 128)
     image_width: int = 192
@@ -71,7 +72,7 @@ class BFPPConfig:
 CONFIGS = {
     "tiny": BFPPConfig(),
     "full": BFPPConfig(name="full", dims=(96, 192, 384, 768), depths=(3, 3, 9, 3), d_model=256, heads=8,
-                       ffn=1024, refine_hidden=430, lidar_widths=(48, 96, 192, 256), image_width=768,
+                       ffn=1024, refine_hidden=846, refine_channels=96, lidar_widths=(48, 96, 192, 256), image_width=768,
                        image_height=432),
 }
 
@@ -211,10 +212,10 @@ class Refiner(nn.Module):
 
     HEIGHTS = (0.0, 0.5, 1.0)
 
-    def __init__(self, cfg: BFPPConfig, dims):
+    def __init__(self, cfg: BFPPConfig):
         super().__init__()
         self.cfg = cfg
-        c_in = sum(dims[:3]) * len(self.HEIGHTS) + cfg.d_model
+        c_in = 3 * cfg.refine_channels * len(self.HEIGHTS) + cfg.d_model
         self.mlp = nn.Sequential(nn.Linear(c_in, cfg.refine_hidden), nn.GELU(), nn.Linear(cfg.refine_hidden, 2))
 
     def forward(self, feats, y, qctx, anchors):
@@ -255,7 +256,11 @@ class BFPP(nn.Module):
         self.decoder = nn.TransformerDecoder(layer, cfg.decoder_layers)
         self.boundary_head = CurveHead(d, 1)
         self.traj_head = CurveHead(d, N_TRAJ_OPTIONS)
-        self.refiners = nn.ModuleList([Refiner(cfg, cfg.dims) for _ in range(cfg.refine_stages)])
+        self.refine_proj = nn.ModuleList([nn.Conv2d(cfg.dims[i], cfg.refine_channels, 1) for i in range(3)])
+        self.refiners = nn.ModuleList([Refiner(cfg) for _ in range(cfg.refine_stages)])
+        # curves that exist: both trajectory options, option 0 of every boundary query
+        real = [0, 1] + [N_TRAJ_OPTIONS * q for q in range(1, len(QUERIES))]
+        self.register_buffer("real_curves", torch.tensor(real), persistent=False)
         if cfg.use_lidar:
             self.lidar = LidarEncoder(cfg.lidar_widths, d)
             self.gate = nn.Parameter(torch.zeros(d))
@@ -297,16 +302,20 @@ class BFPP(nn.Module):
         obj = torch.cat([to, F.pad(bo, (0, 1), value=-20.0)], dim=1)
         rng = torch.cat([tr, F.pad(br, (0, 0, 0, 1))], dim=1)
         rng = torch.sigmoid(rng) * RANGE_SCALE
-        # refinement on all curves: flatten (query, option)
-        y_flat = y0.reshape(b, -1, N_ANCHORS)
-        v_flat = vis.reshape(b, -1, N_ANCHORS)
-        ctx = q.repeat_interleave(N_TRAJ_OPTIONS, dim=1)
+        # refinement on the real curves only, with features sampled from projected stride-4/8/16 maps
+        pf = [proj(f_) for proj, f_ in zip(self.refine_proj, feats[:3])]
+        idx = self.real_curves
+        y_all = y0.reshape(b, -1, N_ANCHORS)
+        v_all = vis.reshape(b, -1, N_ANCHORS)
+        y_cur, v_cur = y_all[:, idx], v_all[:, idx]
+        ctx = q.repeat_interleave(N_TRAJ_OPTIONS, dim=1)[:, idx]
         stages = []
         for ref in self.refiners:
-            dy, dv = ref(feats, y_flat, ctx, self.anchors)
-            y_flat = y_flat + dy
-            v_flat = v_flat + dv
-            stages.append(y_flat.reshape(b, -1, N_TRAJ_OPTIONS, N_ANCHORS))
+            dy, dv = ref(pf, y_cur, ctx, self.anchors)
+            y_cur = y_cur + dy
+            v_cur = v_cur + dv
+            stages.append(y_all.index_copy(1, idx, y_cur).reshape(b, -1, N_TRAJ_OPTIONS, N_ANCHORS))
+        v_flat = v_all.index_copy(1, idx, v_cur)
         return {"y": stages[-1] if stages else y0, "y0": y0, "y_stages": stages,
                 "vis": v_flat.reshape(b, -1, N_TRAJ_OPTIONS, N_ANCHORS), "obj": obj, "range": rng}
 

@@ -1,0 +1,252 @@
+"""BF++ training: AdamW (wd 0.05), clipping 1.0, Gaussian image noise 0.02, validation each epoch with the
+open-loop metrics, checkpoints every epoch and `--resume`; the camera+LiDAR schedule of bfpp.md sec. 3.
+
+    wzbench train bfpp --config tiny --data DATA --out RUN [--epochs N] [--resume]
+    wzbench train bfpp --config tiny --lidar --init RUN_CAM/best.pt --data DATA --out RUN_LIDAR
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from agents.bfpp.decode import ANCHORS, decode, to_boundaries
+from agents.bfpp.loss import bfpp_loss
+from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
+from wzbench.errors import InputError
+from wzbench.wave.dataset import WaveDataset, collate
+
+IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
+IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
+IMAGE_NOISE = 0.02
+LIDAR_STAGE1_EPOCHS = 3  # epochs 0-2: LiDAR branch + gate only, at lr; then decoder/heads/refiner at lr / 4
+
+
+def normalise(image01: torch.Tensor) -> torch.Tensor:
+    return (image01 - IMAGENET_MEAN.to(image01)) / IMAGENET_STD.to(image01)
+
+
+def _to_torch_targets(t: dict) -> dict:
+    return {k: {kk: torch.as_tensor(vv, dtype=torch.float32) for kk, vv in v.items()} for k, v in t.items()}
+
+
+def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
+    """Which parameters train: `all` (camera model), `lidar` (branch + gate), `lidar_decoder` (+ decoder,
+    heads, refiners); the trunk stays frozen in both LiDAR stages."""
+    for p in model.parameters():
+        p.requires_grad_(stage == "all")
+    if stage in ("lidar", "lidar_decoder"):
+        mods = [model.lidar]
+        if stage == "lidar_decoder":
+            mods += [model.decoder, model.boundary_head, model.traj_head, model.refiners, model.query_embed,
+                     model.type_embed, model.prior_embed]
+        for m in mods:
+            for p in m.parameters():
+                p.requires_grad_(True)
+        model.gate.requires_grad_(True)
+    return [p for p in model.parameters() if p.requires_grad]
+
+
+def save_checkpoint(path: Path, model: BFPP, opt, epoch: int, step: int, history: list, extra: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                "epoch": epoch, "step": step, "history": history, **extra}, tmp)
+    os.replace(tmp, path)
+
+
+def load_model(path: str | Path, map_location="cpu") -> tuple[BFPP, dict]:
+    try:
+        ck = torch.load(path, map_location=map_location, weights_only=False)
+    except FileNotFoundError:
+        raise InputError(str(path), "<file>", "checkpoint not found") from None
+    model = BFPP(BFPPConfig.from_dict(ck["config"]))
+    model.load_state_dict(ck["model"])
+    return model.eval(), ck
+
+
+@torch.no_grad()
+def evaluate(model: BFPP, loader, max_batches: int | None = None) -> dict:
+    """Validation loss terms and the open-loop metrics (wzbench.openloop) on decoded predictions."""
+    from wzbench.openloop.metrics import evaluate_frames
+
+    model.eval()
+    sums: dict[str, float] = {}
+    n = 0
+    preds, gts = [], []
+    for bi, batch in enumerate(loader):
+        if max_batches is not None and bi >= max_batches:
+            break
+        out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
+        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]])
+        for k, v in logs.items():
+            sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
+        n += len(batch["targets"])
+        for b, doc in enumerate(batch["annotation"]):
+            preds.append({"boundaries": to_boundaries(decode(out, b))})
+            gts.append(doc)
+    metrics = evaluate_frames(zip(preds, gts), anchors=ANCHORS) if gts else {}
+    return {"loss": {k: v / max(n, 1) for k, v in sums.items()}, "metrics": metrics, "frames": n}
+
+
+def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
+          lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
+          val_batches: int | None = None, seed: int = 0, log=print) -> Path:
+    """Train; checkpoints `last.pt` each epoch (resumable) and `best.pt` (best validation total loss)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if threads:
+        torch.set_num_threads(threads)
+    torch.manual_seed(seed)
+    model = BFPP(cfg)
+    start_epoch, step, history = 0, 0, []
+    last = out / "last.pt"
+    if init and not (resume and last.exists()):
+        parent = torch.load(init, map_location="cpu", weights_only=False)
+        missing, unexpected = model.load_state_dict(parent["model"], strict=False)
+        if unexpected:
+            raise InputError(init, "model", f"unexpected weights {unexpected[:3]}")
+        log(f"initialised from {init} (new: {len(missing)} tensors)")
+    stage = lambda e: "all" if not cfg.use_lidar else ("lidar" if e < LIDAR_STAGE1_EPOCHS else "lidar_decoder")  # noqa: E731
+    stage_lr = lambda e: lr if not cfg.use_lidar or e < LIDAR_STAGE1_EPOCHS else lr / 4  # noqa: E731
+    opt = torch.optim.AdamW(set_trainable(model, stage(0)), lr=stage_lr(0), weight_decay=0.05)
+    if resume and last.exists():
+        ck = torch.load(last, map_location="cpu", weights_only=False)
+        model.load_state_dict(ck["model"])
+        start_epoch, step, history = ck["epoch"] + 1, ck["step"], ck["history"]
+        opt = torch.optim.AdamW(set_trainable(model, stage(start_epoch)), lr=stage_lr(start_epoch), weight_decay=0.05)
+        if stage(ck["epoch"]) == stage(start_epoch):
+            opt.load_state_dict(ck["optimizer"])
+        log(f"resumed from {last} at epoch {start_epoch}")
+    log(f"BF++ {cfg.name}{'+LiDAR' if cfg.use_lidar else ''}: {parameter_count(model) / 1e6:.2f}M parameters, "
+        f"{len(train_ds)} train / {len(val_ds)} val frames")
+    g = torch.Generator().manual_seed(seed)
+    best = min((h["val"]["loss"]["total"] for h in history), default=math.inf)
+    for epoch in range(start_epoch, epochs):
+        if epoch > 0 and stage(epoch) != stage(epoch - 1):
+            opt = torch.optim.AdamW(set_trainable(model, stage(epoch)), lr=stage_lr(epoch), weight_decay=0.05)
+        g.manual_seed(seed * 1000 + epoch)
+        loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
+                            num_workers=0)
+        model.train()
+        total_steps = epochs * len(loader)
+        t0, sums, seen = time.time(), {}, 0
+        try:
+            from tqdm import tqdm
+
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5)
+        except ImportError:
+            it = loader
+        for batch in it:
+            # cosine decay over the whole run, on top of the stage's base rate
+            for group in opt.param_groups:
+                group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+            image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
+            outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
+            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
+            opt.step()
+            step += 1
+            seen += len(batch["targets"])
+            for k, v in logs.items():
+                sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
+            if hasattr(it, "set_postfix"):
+                it.set_postfix(loss=f"{logs['total']:.2f}")
+        train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
+        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches)
+        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": time.time() - t0,
+               "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+        history.append(rec)
+        f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
+        log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
+            f"F1@0.5 {f1 if f1 is not None else float('nan'):.3f} ({rec['frames_per_hour']:.0f} frames/h)")
+        save_checkpoint(last, model, opt, epoch, step, history, {})
+        if val["loss"].get("total", math.inf) < best:
+            best = val["loss"]["total"]
+            save_checkpoint(out / "best.pt", model, opt, epoch, step, history, {})
+        (out / "history.json").write_text(json.dumps(history, indent=1, default=float))
+    return out / "best.pt"
+
+
+def export_weights(ckpt: str | Path, dest: str | Path) -> None:
+    """Strip the optimizer: a small file with config, weights and history for `agents/weights/`."""
+    ck = torch.load(ckpt, map_location="cpu", weights_only=False)
+    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"]},
+               dest)
+
+
+
+
+def make_datasets(data: str, cfg: BFPPConfig):
+    res = (cfg.image_width, cfg.image_height)
+    return (WaveDataset(data, "train", resolution=res, raster=cfg.use_lidar),
+            WaveDataset(data, "val", resolution=res, raster=cfg.use_lidar))
+
+
+def add_train_parser(subparsers) -> None:
+    p = subparsers.add_parser("train", help="train a model (bfpp)")
+    sub = p.add_subparsers(dest="model", required=True)
+    b = sub.add_parser("bfpp", help="train BF++-Camera or, with --lidar, BF++-Camera+LiDAR")
+    b.add_argument("--config", default="tiny", help="tiny (CPU default) or full")
+    b.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
+    b.add_argument("--out", required=True, help="run folder (checkpoints, history.json)")
+    b.add_argument("--epochs", type=int, default=8)
+    b.add_argument("--batch-size", type=int, default=12)
+    b.add_argument("--lr", type=float, default=1e-3)
+    b.add_argument("--lidar", action="store_true", help="camera+LiDAR variant (gated LiDAR raster branch)")
+    b.add_argument("--init", help="checkpoint to start from (the camera model for --lidar)")
+    b.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    b.add_argument("--threads", type=int, default=None)
+    b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
+    b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
+    b.set_defaults(func=cmd_train)
+
+
+def cmd_train(args) -> int:
+    overrides = {}
+    if args.resolution:
+        try:
+            w, h = (int(v) for v in args.resolution.lower().split("x"))
+        except ValueError:
+            raise InputError("--resolution", args.resolution, "expected WIDTHxHEIGHT like 192x108") from None
+        overrides.update(image_width=w, image_height=h)
+    try:
+        cfg = make_config(args.config, use_lidar=args.lidar, **overrides)
+    except ValueError as exc:
+        raise InputError("--config", args.config, str(exc)) from None
+    if args.lidar and not args.init and not args.resume:
+        raise InputError("--init", "<missing>", "the camera+LiDAR model starts from a BF++-Camera checkpoint")
+    train_ds, val_ds = make_datasets(args.data, cfg)
+    train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
+          args.threads, args.val_batches)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`wzbench-train bfpp ...` (kept outside `wzbench` so the harness never imports agents)."""
+    import argparse
+    import sys
+
+    from wzbench.cli import _Parser
+
+    parser = _Parser(prog="wzbench-train", description="train wzbench models")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    add_train_parser(sub)
+    args = parser.parse_args(["train", *(argv if argv is not None else sys.argv[1:])])
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"wzbench-train: error: {exc}", file=sys.stderr)
+        return 2
+    del argparse
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
