@@ -97,8 +97,9 @@ def _worker_main(conn, shared, parent_pid: int) -> None:
 def _context():
     """`fork` where the platform has it: workers start at once with the simulator already imported (imported
     here, in the parent, before the first fork; the parent runs no threads of its own: tqdm's monitor thread is
-    off). Elsewhere `spawn`."""
-    if "fork" not in mp.get_all_start_methods():
+    off). `spawn` elsewhere, and when the agent's module brought torch into the parent (its OpenMP pool is not
+    fork-safe)."""
+    if "fork" not in mp.get_all_start_methods() or "torch" in sys.modules:
         return mp.get_context("spawn")
     import wzbench.sim  # noqa: F401  (preloaded for the forked workers)
 
