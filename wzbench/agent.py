@@ -359,6 +359,7 @@ REGISTRY: dict[str, tuple[str, dict]] = {
     "map_follower": ("agents.map_follower:MapFollowerAgent", {}),
     "bfpp_cam": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera"}),
     "bfpp_camlidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
+    "bfpp_lidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
 }
 
 

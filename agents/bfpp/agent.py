@@ -1,0 +1,92 @@
+"""BF++-Camera and BF++-Camera+LiDAR closed-loop agents (sensor track).
+
+Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> two trajectory options ->
+route-command masking -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
+centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
+Decision rate 10 Hz; one intra-op thread.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents.bfpp.decode import ANCHORS, decode, select_option
+from agents.bfpp.train import load_model, normalise
+from agents.control import BFPPController
+from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
+                           SensorSpec, gnss_to_xy, yaw_from_compass)
+from wzbench.control import Control
+from wzbench.errors import InputError
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_camlidar_tiny.pt"}
+
+
+class BFPPAgent:
+    track = SENSORS
+    decision_hz = 10.0
+
+    def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1, **_):
+        if variant not in DEFAULT_WEIGHTS:
+            raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+        self.variant = variant
+        self.weights = Path(weights or os.environ.get(f"WZBENCH_BFPP_{variant.upper()}_WEIGHTS",
+                                                      DEFAULT_WEIGHTS[variant]))
+        if not self.weights.exists():
+            raise InputError(str(self.weights), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
+        torch.set_num_threads(max(1, int(threads)))
+        self.model, _ = load_model(self.weights)
+        self.cfg = self.model.cfg
+        self.controller = BFPPController()
+        self.tracker: RouteTracker | None = None
+
+    def sensors(self) -> list[SensorSpec]:
+        cam = SensorSpec(CAMERA, "rgb_front", x=1.6, y=0.0, z=1.7, pitch=-15.0, width=self.cfg.image_width,
+                         height=self.cfg.image_height, fov=self.cfg.fov_deg)
+        specs = [cam, SensorSpec(LIDAR, "lidar_utility", params={"preset": "utility"}),
+                 SensorSpec(GNSS, "gnss"), SensorSpec(IMU, "imu"), SensorSpec(SPEEDOMETER, "speed")]
+        if self.cfg.use_lidar:
+            specs.append(SensorSpec(LIDAR, "lidar_perception", x=1.6, y=0.0, z=1.7,
+                                    params={"preset": "perception", "raster_camera": "rgb_front"}))
+        return specs
+
+    def setup(self, plan, config=None) -> None:
+        self.tracker = RouteTracker(plan)
+
+    @torch.no_grad()
+    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+        rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
+        lidar = None
+        if self.cfg.use_lidar and raster is not None:
+            lidar = torch.from_numpy(np.ascontiguousarray(raster, dtype=np.float32))
+            if lidar.shape[-1] == 3:
+                lidar = lidar.permute(2, 0, 1)
+            lidar = lidar[None]
+        out = self.model(normalise(rgb)[None], lidar)
+        return decode(out, 0)
+
+    def run_step(self, obs, timestamp: float) -> Control:
+        _, bgra = obs["rgb_front"]
+        raster = obs["lidar_perception"][1]["raster"] if self.cfg.use_lidar else None
+        ents = self.predict(bgra, raster)
+        _, gnss = obs["gnss"]
+        _, imu = obs["imu"]
+        (x, y), = gnss_to_xy(np.asarray(gnss)[None])
+        _, command = self.tracker.step(float(x), float(y), yaw_from_compass(float(imu[-1])))
+        name = COMMAND_NAMES.get(command, "LANEFOLLOW")
+        if name in ("CHANGELANELEFT", "CHANGELANERIGHT", "VOID"):
+            name = "LANEFOLLOW"
+        option = select_option(ents, name)
+        y_aim = 0.0 if option is None else float(np.interp(BFPPController.LOOKAHEAD, ANCHORS, option["y"]))
+        steer = self.controller.steer(y_aim)
+        _, pts = obs["lidar_utility"]
+        v = float(obs["speed"][1]["speed"])
+        v_des = BFPPController.governor(pts[:, :3]) if len(pts) else BFPPController.V_NOM
+        throttle, brake = BFPPController.actuation(v_des, v)
+        return Control(throttle=float(throttle), steer=float(np.clip(steer, -1, 1)), brake=float(brake))
+
+    def destroy(self) -> None:
+        self.model = None

@@ -1,0 +1,139 @@
+"""BF++: parameter counts, shapes, anchors, metric positional encoding, loss matching, decoding, masking."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from agents.bfpp.decode import ANCHORS, decode, select_option, to_boundaries
+from agents.bfpp.loss import bfpp_loss, masked_distance, match
+from agents.bfpp.model import (BFPP, QUERIES, anchor_distances, ground_coordinates, lidar_parameter_count,
+                               make_config, parameter_count, project_to_image)
+
+
+def test_full_parameter_counts_match_the_paper_within_1_percent():
+    cam = BFPP(make_config("full"))
+    fused = BFPP(make_config("full", use_lidar=True))
+    assert parameter_count(cam) == pytest.approx(33.5e6, rel=0.01)
+    assert parameter_count(fused) == pytest.approx(34.77e6, rel=0.01)
+    assert lidar_parameter_count(fused) == pytest.approx(1.24e6, rel=0.01)
+
+
+def test_tiny_is_about_3m_and_outputs_have_the_typed_layout():
+    m = BFPP(make_config("tiny")).eval()
+    assert 2.5e6 < parameter_count(m) < 3.5e6
+    with torch.no_grad():
+        out = m(torch.zeros(2, 3, 108, 192))
+    assert out["y"].shape == (2, 17, 2, 38) and out["obj"].shape == (2, 17, 2)
+    assert [t for t, _, _ in QUERIES].count("lane") == 10 and [t for t, _, _ in QUERIES].count("workzone") == 6
+    assert len(out["y_stages"]) == 2
+
+
+def test_lidar_gate_starts_closed_so_the_fused_model_equals_its_camera_parent():
+    torch.manual_seed(0)
+    cam = BFPP(make_config("tiny")).eval()
+    fused = BFPP(make_config("tiny", use_lidar=True)).eval()
+    fused.load_state_dict(cam.state_dict(), strict=False)
+    x, r = torch.randn(1, 3, 108, 192), torch.rand(1, 3, 108, 192)
+    with torch.no_grad():
+        assert torch.allclose(cam(x)["y"], fused(x, r)["y"], atol=1e-6)
+        fused.gate.fill_(1.0)
+        assert not torch.allclose(cam(x)["y"], fused(x, r)["y"], atol=1e-4)
+
+
+def test_anchors_span_1_5_to_100_m_and_match_the_dataset():
+    from wzbench.wave.anchors import ANCHORS_X
+
+    a = anchor_distances().numpy()
+    assert len(a) == 38 and a[0] == pytest.approx(1.5) and a[-1] == pytest.approx(100.0)
+    assert np.all(np.diff(a) > 0)
+    assert np.allclose(a, ANCHORS_X)
+
+
+def test_ground_plane_encoding_inverts_the_projection():
+    cfg = make_config("tiny")
+    # a ground point projected into the image and back through the flat-ground model
+    x, y = torch.tensor([12.0]), torch.tensor([1.5])
+    uv = project_to_image(cfg, x, y, 0.0)[0]
+    u = (uv[0] + 1) / 2 * cfg.image_width
+    v = (uv[1] + 1) / 2 * cfg.image_height
+    # build a 1x1 "token" grid centred on that pixel by asking for the full-resolution grid
+    g = ground_coordinates(cfg, cfg.image_height, cfg.image_width).reshape(cfg.image_height, cfg.image_width, 4)
+    gx, gy = g[int(v), int(u), 0] * 100, g[int(v), int(u), 1] * 20
+    assert float(gx) == pytest.approx(12.0, rel=0.08)
+    assert float(gy) == pytest.approx(1.5, abs=0.25)
+    # the horizon: rows above it are not on the ground
+    horizon = cfg.image_height / 2 - (cfg.image_width / 2) * math.tan(math.radians(15))
+    assert g[int(horizon) - 2, 0, 2] == 0 and g[int(horizon) + 2, 0, 2] == 1
+
+
+def _targets(a):
+    def ent(curves, vis):
+        return {"y": torch.stack(curves), "vis": torch.stack(vis), "range": torch.tensor([[1.5, 60.0]] * len(curves))}
+
+    ones = torch.ones(38)
+    return {"lane": ent([-1.7 + 0 * a, 1.7 + 0 * a], [ones, ones]), "workzone": ent([2.5 + 0.02 * a], [(a < 60).float()]),
+            "trajectory": ent([0 * a], [(a < 30).float()])}
+
+
+def test_masked_distance_and_typed_matching():
+    a = anchor_distances()
+    pred = torch.stack([2.0 + 0 * a, -2.0 + 0 * a, 10 + 0 * a])
+    gt = {"y": torch.stack([-1.7 + 0 * a, 1.7 + 0 * a]), "vis": torch.ones(2, 38)}
+    d = masked_distance(pred, gt["y"], gt["vis"])
+    assert d[0, 1] == pytest.approx(0.3, abs=1e-5) and d[1, 0] == pytest.approx(0.3, abs=1e-5)
+    rows, cols = match(pred, gt)
+    assert dict(zip(rows.tolist(), cols.tolist())) == {0: 1, 1: 0}
+    vis = torch.zeros(1, 38)
+    vis[0, :5] = 1  # only the first five anchors count
+    far = pred[:1].clone()
+    far[0, 5:] = 100.0
+    assert masked_distance(far, pred[:1], vis)[0, 0] == pytest.approx(0.0)
+
+
+def test_loss_decreases_when_fitting_one_scene():
+    torch.manual_seed(0)
+    m = BFPP(make_config("tiny"))
+    opt = torch.optim.AdamW(m.parameters(), 1e-3)
+    x = torch.randn(1, 3, 108, 192)
+    tg = [_targets(anchor_distances())]
+    first = None
+    for _ in range(12):
+        loss, logs = bfpp_loss(m(x), tg)
+        first = first if first is not None else logs["total"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert logs["total"] < 0.5 * first
+    assert set(logs) == {"point", "vis", "obj", "range", "ref", "total"}
+
+
+def _fake_out(traj_y, scores):
+    out = {"y": torch.zeros(1, 17, 2, 38), "vis": torch.full((1, 17, 2, 38), 5.0), "obj": torch.full((1, 17, 2), -9.0),
+           "range": torch.tensor([1.5, 30.0]).expand(1, 17, 2, 2).clone()}
+    out["y"][0, 0, 0], out["y"][0, 0, 1] = traj_y
+    out["obj"][0, 0] = torch.logit(torch.tensor(scores))
+    return out
+
+
+def test_command_masking_picks_the_compatible_option():
+    a = torch.as_tensor(ANCHORS, dtype=torch.float32)
+    left, right = -0.15 * a, 0.15 * a
+    ents = decode(_fake_out((left, right), [0.9, 0.6]))
+    assert select_option(ents, "RIGHT")["option"] == 1
+    assert select_option(ents, "LEFT")["option"] == 0
+    assert select_option(ents, "LANEFOLLOW")["score"] == pytest.approx(0.9, abs=1e-5)
+    same = decode(_fake_out((0 * a, 0.01 * a), [0.4, 0.8]))
+    assert select_option(same, "LEFT")["option"] == 1  # not distinct: highest confidence wins
+
+
+def test_decoded_boundaries_are_cubics_in_the_paper_schema():
+    a = torch.as_tensor(ANCHORS, dtype=torch.float32)
+    ents = decode(_fake_out((0.001 * a**2, 0 * a), [0.9, 0.2]))
+    bounds = to_boundaries(ents)
+    assert [b["boundary_type"] for b in bounds] == ["driving_center_line"]
+    c = bounds[0]["coefficients"]
+    assert len(c) == 4 and c[1] == pytest.approx(0.001, abs=1e-6)
+    assert bounds[0]["y_range"][1] <= 30.0 + 1e-6
