@@ -360,6 +360,10 @@ REGISTRY: dict[str, tuple[str, dict]] = {
     "bfpp_cam": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera"}),
     "bfpp_camlidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
     "bfpp_lidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
+    "tfpp_style": ("agents.tfpp.agent:TFPPAgent", {}),
+    "rules": ("agents.rules:RulesAgent", {}),
+    "rules_hull": ("agents.rules:RulesAgent", {"grouping": "hull"}),
+    "leaderboard": ("agents.leaderboard:LeaderboardAdapter", {}),
 }
 
 

@@ -191,7 +191,7 @@ def make_datasets(data: str, cfg: BFPPConfig):
 
 
 def add_train_parser(subparsers) -> None:
-    p = subparsers.add_parser("train", help="train a model (bfpp)")
+    p = subparsers.add_parser("train", help="train a model (bfpp, tfpp)")
     sub = p.add_subparsers(dest="model", required=True)
     b = sub.add_parser("bfpp", help="train BF++-Camera or, with --lidar, BF++-Camera+LiDAR")
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full")
@@ -207,6 +207,9 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
     b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
     b.set_defaults(func=cmd_train)
+    from agents.tfpp.train import add_parser as add_tfpp_parser  # `wzbench-train tfpp ...`
+
+    add_tfpp_parser(sub)
 
 
 def cmd_train(args) -> int:

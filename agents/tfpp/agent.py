@@ -1,0 +1,89 @@
+"""TF++-style closed-loop agent (sensor track).
+
+Camera (192x108 by default) + the perception LiDAR's bird's-eye grid -> TFPP -> 10 path checkpoints and a
+target-speed distribution -> TF++'s controller (agents/tfpp/controller.py: steering PID on the angle to the
+aim point, speed PID on the expected target speed). The route command (GNSS + compass localisation on the
+route plan, RouteTracker) conditions the model; no other route information reaches it. Decision rate 10 Hz
+(as BF++), one intra-op thread.
+
+Weights: `agents/weights/tfpp_tiny.pt`, or $WZBENCH_TFPP_WEIGHTS, or {"weights": PATH} in --agent-config (read
+in setup(); the sensor rig comes from the constructor's weights, so a config override must share its resolution).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents.bfpp.train import normalise
+from agents.tfpp.bev import bev_grid
+from agents.tfpp.controller import TFPPController
+from agents.tfpp.data import command_index
+from agents.tfpp.train import load_model
+from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, COMMAND_NAMES, RouteTracker, SensorSpec,
+                           gnss_to_xy, yaw_from_compass)
+from wzbench.control import Control
+from wzbench.errors import InputError
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "tfpp_tiny.pt"
+
+
+class TFPPAgent:
+    track = SENSORS
+    decision_hz = 10.0
+
+    def __init__(self, weights: str | None = None, threads: int = 1, **_):
+        self.weights = Path(weights or os.environ.get("WZBENCH_TFPP_WEIGHTS", DEFAULT_WEIGHTS))
+        if not self.weights.exists():
+            raise InputError(str(self.weights), "<file>", "TF++-style weights not found (train with "
+                             "`wzbench-train tfpp`, or set WZBENCH_TFPP_WEIGHTS)")
+        torch.set_num_threads(max(1, int(threads)))
+        self.model, _ = load_model(self.weights)
+        self.cfg = self.model.cfg
+        self.controller = TFPPController()
+        self.tracker: RouteTracker | None = None
+        self.last: dict = {}
+
+    def sensors(self) -> list[SensorSpec]:
+        return [SensorSpec(CAMERA, "rgb_front", x=1.6, y=0.0, z=1.7, pitch=-15.0, width=self.cfg.image_width,
+                           height=self.cfg.image_height, fov=self.cfg.fov_deg),
+                SensorSpec(LIDAR, "lidar_perception", x=1.6, y=0.0, z=1.7, params={"preset": "perception"}),
+                SensorSpec(GNSS, "gnss"), SensorSpec(IMU, "imu"), SensorSpec(SPEEDOMETER, "speed")]
+
+    def setup(self, plan, config=None) -> None:
+        config = dict(config or {})
+        w = config.get("weights")
+        if w and Path(w) != self.weights:
+            model, _ = load_model(w)
+            if (model.cfg.image_width, model.cfg.image_height) != (self.cfg.image_width, self.cfg.image_height):
+                raise InputError(str(w), "config", "weights at another resolution than the constructor's rig")
+            self.model, self.cfg, self.weights = model, model.cfg, Path(w)
+        self.tracker = RouteTracker(plan)
+        self.controller = TFPPController()
+
+    @torch.no_grad()
+    def predict(self, bgra: np.ndarray, lidar_points: np.ndarray, command: int) -> dict:
+        rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
+        bev = torch.from_numpy(bev_grid(lidar_points))[None]
+        out = self.model(normalise(rgb)[None], bev, torch.tensor([command]))
+        return {"path": out["path"][0].numpy().astype(float), "speed": float(out["speed"][0]),
+                "probs": out["speed_logits"][0].softmax(-1).numpy()}
+
+    def run_step(self, obs, timestamp: float) -> Control:
+        _, bgra = obs["rgb_front"]
+        _, pts = obs["lidar_perception"]
+        _, gnss = obs["gnss"]
+        _, imu = obs["imu"]
+        (x, y), = gnss_to_xy(np.asarray(gnss)[None])
+        _, command = self.tracker.step(float(x), float(y), yaw_from_compass(float(imu[-1])))
+        cmd = command_index(COMMAND_NAMES.get(command, "LANEFOLLOW"))
+        pred = self.predict(bgra, pts, cmd)
+        self.last = pred
+        v = float(obs["speed"][1]["speed"])
+        throttle, steer, brake = self.controller.control(pred["path"], pred["speed"], v)
+        return Control(throttle=throttle, steer=float(np.clip(steer, -1, 1)), brake=brake)
+
+    def destroy(self) -> None:
+        self.model = None
