@@ -152,6 +152,10 @@ def test_tfpp_controller_follows_a_true_path_in_the_simulator():
     assert 7.0 < world.ego.speed < 8.8
 
 
+SMALL = dict(image_dims=(8, 16, 32, 64), image_depths=(1, 1, 1, 1), bev_dims=(8, 16, 32, 64), bev_depths=(1, 1, 1, 1),
+             d_model=32, heads=2, ffn=64, image_width=64, image_height=48, bev_height=64, bev_width=64)
+
+
 class _Frames(torch.utils.data.Dataset):
     def __len__(self):
         return 4
@@ -159,15 +163,15 @@ class _Frames(torch.utils.data.Dataset):
     def __getitem__(self, i):
         g = torch.Generator().manual_seed(i)
         ck = torch.stack([CHECKPOINT_SPACING * torch.arange(1, 11).float(), torch.full((10,), 0.3 * i)], -1)
-        return {"name": f"f{i}", "annotation": {}, "image": torch.rand(3, 108, 192, generator=g),
-                "bev": torch.rand(3, BEV_H, BEV_W, generator=g), "path": ck, "path_valid": torch.ones(10),
+        return {"name": f"f{i}", "annotation": {}, "image": torch.rand(3, 48, 64, generator=g),
+                "bev": torch.rand(3, 64, 64, generator=g), "path": ck, "path_valid": torch.ones(10),
                 "speed": torch.tensor(8.0), "speed_label": torch.tensor([0, 0, 0, 1.0]), "cmd": i % 2}
 
 
 def test_training_writes_checkpoints_and_resumes(tmp_path):
     from agents.tfpp.train import export_weights, load_model, train
 
-    cfg = TFPPConfig()
+    cfg = TFPPConfig(**SMALL)  # the full-size model trains the same way; small keeps the test fast
     logs = []
     train(cfg, _Frames(), _Frames(), tmp_path, epochs=1, batch_size=2, save_every=1, log=logs.append)
     assert (tmp_path / "last.pt").exists() and (tmp_path / "best.pt").exists()
@@ -177,6 +181,9 @@ def test_training_writes_checkpoints_and_resumes(tmp_path):
     assert any("resumed" in m for m in logs)
     export_weights(tmp_path / "best.pt", tmp_path / "w.pt")
     m, _ = load_model(tmp_path / "w.pt")
-    out = m(torch.zeros(1, 3, 108, 192), torch.zeros(1, 3, BEV_H, BEV_W), torch.tensor([0]))
-    loss, parts = tfpp_loss(out, {k: v[None] for k, v in _Frames()[0].items() if k in ("path", "path_valid", "speed_label")})
-    assert math.isfinite(float(loss)) and set(parts) == {"total", "path_l1", "speed_ce"}
+    assert m.cfg.image_width == 64
+    with torch.no_grad():
+        out = m(torch.zeros(1, 3, 48, 64), torch.zeros(1, 3, 64, 64), torch.tensor([0]))
+        loss, parts = tfpp_loss(out, {k: v[None] for k, v in _Frames()[0].items()
+                                      if k in ("path", "path_valid", "speed_label")})
+    assert math.isfinite(loss.item()) and set(parts) == {"total", "path_l1", "speed_ce"}
