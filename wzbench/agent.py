@@ -360,6 +360,8 @@ REGISTRY: dict[str, tuple[str, dict]] = {
     "bfpp_cam": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera"}),
     "bfpp_camlidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
     "bfpp_lidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
+    "bf_distinct": ("agents.bf.agent:BFAgent", {"variant": "distinct"}),
+    "bf_integrated": ("agents.bf.agent:BFAgent", {"variant": "integrated"}),
     "tfpp_style": ("agents.tfpp.agent:TFPPAgent", {}),
     "rules": ("agents.rules:RulesAgent", {}),
     "rules_hull": ("agents.rules:RulesAgent", {"grouping": "hull"}),

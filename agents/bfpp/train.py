@@ -207,6 +207,9 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
     b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
     b.set_defaults(func=cmd_train)
+    from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
+
+    add_bf_parsers(sub)
     from agents.tfpp.train import add_parser as add_tfpp_parser  # `wzbench-train tfpp ...`
 
     add_tfpp_parser(sub)

@@ -1,4 +1,4 @@
-"""`wzbench wave generate|overlay|check`."""
+"""`wzbench wave generate|overlay|check|export-kitti`."""
 from __future__ import annotations
 
 import argparse
@@ -60,7 +60,27 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="schema-check every annotation of a dataset directory")
     c.add_argument("data")
     c.set_defaults(func=cmd_check)
+    k = sub.add_parser("export-kitti", help="write a dataset in the KITTI layout of the real data (wzbench.wave.kitti)")
+    k.add_argument("data", help="dataset directory written by `wave generate` (with images/ and lidar/)")
+    k.add_argument("--out", required=True, help="KITTI-format output folder (image_2, velodyne, calib, annotations)")
+    k.add_argument("--split", default=None, help="only this split (train / val / ood; default every frame)")
+    k.add_argument("--names", default=None, help="comma list of frame names")
+    k.add_argument("--limit", type=int, default=None, help="first N frames of the selection")
+    k.add_argument("--scenario-key", default="layout_id",
+                   help="metadata key numbered into workzone_scenario_number 1..S (default layout_id)")
+    k.add_argument("--keep-anchors", action="store_true", help="keep the 38-anchor targets (real files have none)")
+    k.set_defaults(func=cmd_export_kitti)
     return p
+
+
+def cmd_export_kitti(args) -> int:
+    from wzbench.wave.kitti import export_kitti
+
+    names = [n for n in args.names.split(",") if n] if args.names else None
+    m = export_kitti(args.data, args.out, names=names, split=args.split, limit=args.limit,
+                     keep_anchors=args.keep_anchors, scenario_key=args.scenario_key)
+    print(" ".join(f"{k}={v}" for k, v in m.items()))
+    return 0
 
 
 def cmd_generate(args) -> int:

@@ -1,0 +1,52 @@
+"""BF-DistinctPlanner and BF-IntegratedPlanner closed-loop agents (sensor track), for the BF ablation.
+
+Camera -> BF -> trajectory options (the decoder's K hypotheses with pi_k, or the slots classified as
+trajectories) -> the two most probable as BF++ entities -> the BF++ route-command masking
+(agents.bfpp.decode.select_option) and the exact BF++ controller (agents/control.py BFPPController: pure
+pursuit 6 m on the selected centre line, utility-LiDAR speed governor); localisation for the route command is
+GNSS + compass. Everything but the perception model is BFPPAgent's, so the closed-loop ablation isolates the
+model. Weights: agents/weights/bf_<variant>_tiny.pt, or $WZBENCH_BF_<VARIANT>_WEIGHTS, or `weights=`.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents.bf.decode import decode, trajectory_entities
+from agents.bf.train import load_model
+from agents.bfpp.agent import BFPPAgent
+from agents.bfpp.train import normalise
+from agents.control import BFPPController
+from wzbench.errors import InputError
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+DEFAULT_WEIGHTS = {"distinct": WEIGHTS_DIR / "bf_distinct_tiny.pt", "integrated": WEIGHTS_DIR / "bf_integrated_tiny.pt"}
+
+
+class BFAgent(BFPPAgent):
+    decision_hz = 10.0
+
+    def __init__(self, variant: str = "distinct", weights: str | None = None, threads: int = 1, **_):
+        if variant not in DEFAULT_WEIGHTS:
+            raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+        self.variant = variant
+        self.weights = Path(weights or os.environ.get(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+        if not self.weights.exists():
+            raise InputError(str(self.weights), "<file>",
+                             f"BF weights not found (train with `wzbench-train bf --model bf-{variant}`)")
+        torch.set_num_threads(max(1, int(threads)))
+        self.model, _ = load_model(self.weights)
+        if self.model.cfg.variant != variant:
+            raise InputError(str(self.weights), "config", f"a bf-{self.model.cfg.variant} checkpoint, not bf-{variant}")
+        self.cfg = self.model.cfg
+        self.controller = BFPPController()
+        self.tracker = None
+
+    @torch.no_grad()
+    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+        rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
+        out = self.model(normalise(rgb)[None])
+        return trajectory_entities(decode(out, 0, self.variant))
