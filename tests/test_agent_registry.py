@@ -47,7 +47,9 @@ def test_external_agent_file(tmp_path):
 def test_agent_spec_config_merges_defaults():
     spec = A.AgentSpec("bfpp_cam", "agents.bfpp.agent:BFPPAgent", {"variant": "camera"})
     assert spec.config({"seed": 3}) == {"variant": "camera", "seed": 3}
-    assert A.REGISTRY["bfpp_camlidar"][1]["variant"] == "camera_lidar"
+    # the variant is the class (agents are constructed without arguments, before setup() sees a config)
+    assert A.REGISTRY["bfpp_lidar"][0].endswith(":BFPPCameraLidarAgent")
+    assert A.REGISTRY["bfpp_cam"][0].endswith(":BFPPCameraAgent")
 
 
 def test_sensor_validation_rules():
@@ -127,3 +129,16 @@ def test_route_option_follows_the_route_command():
     lay = load_layout(Path(__file__).resolve().parents[1] / "scenarios" / "layouts" / "town01_fork_01.json")
     turn = [c for _, c in lay.route.commands if c in ("LEFT", "RIGHT")][-1]
     assert A.route_option(lay).command == turn
+
+
+def test_route_plan_follows_the_map_not_the_detour():
+    """Sensor agents get a map-style plan: detour points are snapped back onto the (closed) map lane."""
+    from wzbench.scenarios import load_layout
+
+    lay = load_layout("scenarios/layouts/town01_merge_detour_return_01.json")
+    raw = A.make_route_plan(lay.route.waypoints, lay.route.commands)
+    snapped = A.make_route_plan(lay.route.waypoints, lay.route.commands, map_lanes=lay.road.lanes)
+    shift = np.hypot(*(raw.xy - snapped.xy).T)
+    assert shift.max() > 3.0  # inside the zone the route detours by a lane width; the plan does not
+    assert shift[0] < 0.05 and shift[-1] < 0.05  # outside it they agree (to the 2 m lane polyline chords)
+    assert list(snapped.commands) == list(raw.commands)

@@ -32,7 +32,7 @@ import numpy as np
 
 from wzbench.control import Control
 from wzbench.errors import InputError
-from wzbench.geometry import cumulative_length, wrap_angle
+from wzbench.geometry import cumulative_length, headings, project_points, wrap_angle
 from wzbench.scenarios.model import COMMANDS
 
 # --------------------------------------------------------------------------------------------------- tracks
@@ -263,8 +263,13 @@ def dense_commands(n_points: int, commands) -> np.ndarray:
     return out
 
 
-def make_route_plan(waypoints, commands, spacing: float = PLAN_SPACING_M) -> RoutePlan:
-    """Downsample dense route waypoints: first and last point, one every `spacing` m, every command change."""
+def make_route_plan(waypoints, commands, spacing: float = PLAN_SPACING_M, map_lanes=None) -> RoutePlan:
+    """Downsample dense route waypoints: first and last point, one every `spacing` m, every command change.
+
+    With `map_lanes` (the layout's `road.lanes`) every kept point is snapped to the centre of the nearest map
+    lane running the same way, as a global planner on the HD map would give it: the plan follows the map's
+    lanes, not the work zone's detour, so it never reveals the corridor (that is what the agent must see).
+    """
     xy = np.asarray(waypoints, dtype=float)[:, :2]
     cmd = dense_commands(len(xy), commands)
     s = cumulative_length(xy)
@@ -272,7 +277,33 @@ def make_route_plan(waypoints, commands, spacing: float = PLAN_SPACING_M) -> Rou
     keep.update(int(i) for i in np.flatnonzero(np.diff(cmd)) + 1)
     keep.update(int(i) for i in np.searchsorted(s, np.arange(spacing, s[-1], spacing)))
     idx = np.array(sorted(k for k in keep if 0 <= k < len(xy)))
-    return RoutePlan(xy=xy[idx], commands=cmd[idx], gnss=xy_to_gnss(xy[idx]), length=float(s[-1]))
+    pts = xy[idx]
+    if map_lanes:
+        pts = snap_to_map_lanes(pts, headings(xy)[idx], map_lanes)
+    return RoutePlan(xy=pts, commands=cmd[idx], gnss=xy_to_gnss(pts), length=float(s[-1]))
+
+
+def snap_to_map_lanes(points: np.ndarray, yaws: np.ndarray, lanes, max_heading_deg: float = 60.0) -> np.ndarray:
+    """Move each point onto the nearest centre line of a map lane (travel / ramp / branch) whose direction is
+    within `max_heading_deg` of the route's; points with no such lane nearby (< 15 m) stay where they are."""
+    out = np.array(points, dtype=float)
+    for k, (p, yaw) in enumerate(zip(points, yaws)):
+        best, best_d = None, 15.0
+        for lane in lanes:
+            if lane.kind == "shoulder":
+                continue
+            c = np.asarray(lane.centre, dtype=float)
+            dist, s_proj, _, seg = project_points(c, p[None])
+            i = int(seg[0])
+            lane_yaw = math.atan2(c[i + 1, 1] - c[i, 1], c[i + 1, 0] - c[i, 0])
+            if abs(float(wrap_angle(lane_yaw - yaw))) > math.radians(max_heading_deg) or dist[0] >= best_d:
+                continue
+            cs = cumulative_length(c)
+            best_d = float(dist[0])
+            best = (np.interp(s_proj[0], cs, c[:, 0]), np.interp(s_proj[0], cs, c[:, 1]))
+        if best is not None:
+            out[k] = best
+    return out
 
 
 class RouteTracker:
@@ -357,9 +388,9 @@ class BaseAgent:
 REGISTRY: dict[str, tuple[str, dict]] = {
     "expert": ("agents.expert:ExpertAgent", {}),
     "map_follower": ("agents.map_follower:MapFollowerAgent", {}),
-    "bfpp_cam": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera"}),
-    "bfpp_camlidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
-    "bfpp_lidar": ("agents.bfpp.agent:BFPPAgent", {"variant": "camera_lidar"}),
+    "bfpp_cam": ("agents.bfpp.agent:BFPPCameraAgent", {}),
+    "bfpp_camlidar": ("agents.bfpp.agent:BFPPCameraLidarAgent", {}),
+    "bfpp_lidar": ("agents.bfpp.agent:BFPPCameraLidarAgent", {}),
     "bf_distinct": ("agents.bf.agent:BFAgent", {"variant": "distinct"}),
     "bf_integrated": ("agents.bf.agent:BFAgent", {"variant": "integrated"}),
     "tfpp_style": ("agents.tfpp.agent:TFPPAgent", {}),

@@ -90,3 +90,17 @@ class BFPPAgent:
 
     def destroy(self) -> None:
         self.model = None
+
+
+class BFPPCameraAgent(BFPPAgent):
+    """Registry `bfpp_cam`."""
+
+    def __init__(self, **kw):
+        super().__init__(variant="camera", **kw)
+
+
+class BFPPCameraLidarAgent(BFPPAgent):
+    """Registry `bfpp_lidar` / `bfpp_camlidar`."""
+
+    def __init__(self, **kw):
+        super().__init__(variant="camera_lidar", **kw)

@@ -195,7 +195,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         lanes = LaneIndex.from_layout(layout)
         evaluator = C.Evaluator(route, lanes, task.tick_cap)
         zone = WorkZoneMetrics(layout, route, world.devices, lambda: world.devices)
-        plan = make_route_plan(layout.route.waypoints, layout.route.commands)
+        plan = make_route_plan(layout.route.waypoints, layout.route.commands, map_lanes=layout.road.lanes)
     except Exception as exc:  # harness / simulator fault
         return fault_record(task, C.SIM_CRASHED, _fault_text(exc), duration_system=time.perf_counter() - wall0), info
 
