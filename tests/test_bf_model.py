@@ -95,5 +95,24 @@ def test_decode_gives_schema_curves_and_at_least_one_trajectory(variant):
 def test_registry_has_the_bf_agents():
     from wzbench.agent import REGISTRY
 
-    assert REGISTRY["bf_distinct"] == ("agents.bf.agent:BFAgent", {"variant": "distinct"})
-    assert REGISTRY["bf_integrated"][1] == {"variant": "integrated"}
+    assert REGISTRY["bf_distinct"][0] == "agents.bf.agent:BFDistinctAgent"
+    assert REGISTRY["bf_integrated"][0] == "agents.bf.agent:BFIntegratedAgent"
+
+
+def test_agents_load_their_variant(tmp_path, monkeypatch):
+    from agents.bf.agent import BFDistinctAgent, BFIntegratedAgent
+    from wzbench.errors import InputError
+
+    for cls, variant in ((BFDistinctAgent, "distinct"), (BFIntegratedAgent, "integrated")):
+        cfg = make_config("tiny", variant, embed_dim=8, heads=(1, 1, 1, 1), d_model=32, ffn=64, adapter_dim=8,
+                          attn_heads=2)
+        path = tmp_path / f"{variant}.pt"
+        torch.save({"config": cfg.to_dict(), "model": BF(cfg).state_dict()}, path)
+        monkeypatch.setenv(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", str(path))
+        agent = cls()
+        assert agent.model.cfg.variant == variant and agent.sensors()[0].width == 192
+        ents = agent.predict(np.zeros((108, 192, 4), np.uint8))
+        assert 1 <= len(ents) <= 2 and ents[0]["type"] == "trajectory"
+        monkeypatch.setenv(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", str(tmp_path / "missing.pt"))
+        with pytest.raises(InputError):
+            cls()

@@ -50,3 +50,19 @@ class BFAgent(BFPPAgent):
         rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
         out = self.model(normalise(rgb)[None])
         return trajectory_entities(decode(out, 0, self.variant))
+
+
+class BFDistinctAgent(BFAgent):
+    """Registry `bf_distinct` (BF-DistinctPlanner)."""
+
+    def __init__(self, **kw):
+        kw.pop("variant", None)
+        super().__init__(variant="distinct", **kw)
+
+
+class BFIntegratedAgent(BFAgent):
+    """Registry `bf_integrated` (BF-IntegratedPlanner)."""
+
+    def __init__(self, **kw):
+        kw.pop("variant", None)
+        super().__init__(variant="integrated", **kw)
