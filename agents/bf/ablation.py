@@ -128,7 +128,7 @@ def plot(open_loop: dict, out: Path) -> list[Path]:
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("F1")
-    axes[-1].legend(loc="lower right", fontsize=8)
+    axes[0].legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     p = out / "f1_thresholds.png"
     fig.savefig(p, dpi=120)
