@@ -1,0 +1,43 @@
+"""`wzbench report`: leaderboard over run directories, sorted by DS, bad input -> one line, exit 2."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from wzbench.stats.report import leaderboard_markdown, leaderboard_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(tmp: Path, name: str, ds: float, crashed: int = 0) -> Path:
+    d = tmp / name
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps({
+        "agent": name, "track": "SENSORS", "driving_score": ds, "driving_score_std": 1.5, "route_completion": 90.0,
+        "infraction_penalty": 0.8, "success_rate": 40.0, "perfect_rate": 30.0, "collisions": 7, "device_strikes": 5,
+        "routes": 228, "missing": 0, "crashed": crashed}))
+    (d / "routes.csv").write_text("route_id,duration_system\n0,1.0\n1,3.0\n")
+    return d
+
+
+def test_leaderboard_sorted_by_ds_with_coverage(tmp_path):
+    a, b = _run(tmp_path, "weak", 20.0, crashed=2), _run(tmp_path, "strong", 70.0)
+    rows = leaderboard_rows([a, b])
+    assert [r["agent"] for r in rows] == ["strong", "weak"]
+    assert rows[1]["routes (missing / crashed)"] == "228 (0 / 2)"
+    assert rows[0]["wall s / route"] == "2.00"
+    md = leaderboard_markdown([a, b]).splitlines()
+    assert md[0].startswith("| agent |") and len(md) == 4
+
+
+def test_report_bad_input_is_one_line_exit_2(tmp_path):
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "summary.json").write_text(json.dumps({"driving_score": "high"}))
+    for d in (bad, tmp_path / "missing"):
+        res = subprocess.run([sys.executable, "-m", "wzbench", "report", str(d)], cwd=ROOT, capture_output=True,
+                             text=True)
+        assert res.returncode == 2
+        assert len(res.stderr.strip().splitlines()) == 1 and "summary.json" in res.stderr
