@@ -1,7 +1,7 @@
 PY ?= python3.11
 VENV ?= .venv
 BIN := $(VENV)/bin
-AGENT ?= expert
+AGENT ?= bfpp_cam
 ROUTES ?= scenarios/workzoneplan228.xml
 WORKERS ?= 2
 export SDL_VIDEODRIVER ?= offscreen

@@ -22,7 +22,7 @@ from wzbench.control import Control
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
-DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_camlidar_tiny.pt"}
+DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_lidar_tiny.pt"}
 
 
 class BFPPAgent:

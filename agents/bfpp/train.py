@@ -184,10 +184,15 @@ def export_weights(ckpt: str | Path, dest: str | Path) -> None:
 
 
 
-def make_datasets(data: str, cfg: BFPPConfig):
+def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
+    """Train / val splits; `limit` keeps an evenly spread subset of that many training frames."""
     res = (cfg.image_width, cfg.image_height)
-    return (WaveDataset(data, "train", resolution=res, raster=cfg.use_lidar),
-            WaveDataset(data, "val", resolution=res, raster=cfg.use_lidar))
+    train_ds = WaveDataset(data, "train", resolution=res, raster=cfg.use_lidar)
+    if limit is not None and 0 < limit < len(train_ds):
+        step = len(train_ds) / limit
+        names = [train_ds.names[int(i * step)] for i in range(limit)]
+        train_ds = WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
+    return train_ds, WaveDataset(data, "val", resolution=res, raster=cfg.use_lidar)
 
 
 def add_train_parser(subparsers) -> None:
@@ -206,6 +211,7 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--threads", type=int, default=None)
     b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
     b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
+    b.add_argument("--limit", type=int, default=None, help="train on an evenly spread subset of N frames")
     b.set_defaults(func=cmd_train)
     from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
 
@@ -229,7 +235,7 @@ def cmd_train(args) -> int:
         raise InputError("--config", args.config, str(exc)) from None
     if args.lidar and not args.init and not args.resume:
         raise InputError("--init", "<missing>", "the camera+LiDAR model starts from a BF++-Camera checkpoint")
-    train_ds, val_ds = make_datasets(args.data, cfg)
+    train_ds, val_ds = make_datasets(args.data, cfg, args.limit)
     train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
           args.threads, args.val_batches)
     return 0
@@ -245,13 +251,51 @@ def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="wzbench-train", description="train wzbench models")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     add_train_parser(sub)
-    args = parser.parse_args(["train", *(argv if argv is not None else sys.argv[1:])])
+    add_predict_parser(sub)
+    argv = list(argv if argv is not None else sys.argv[1:])
+    args = parser.parse_args(argv if argv[:1] == ["predict"] else ["train", *argv])
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
         print(f"wzbench-train: error: {exc}", file=sys.stderr)
         return 2
     del argparse
+
+
+@torch.no_grad()
+def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: str | Path,
+                limit: int | None = None) -> int:
+    """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`."""
+    from wzbench.scenarios.layout_io import atomic_write_text
+
+    model, _ = load_model(weights)
+    cfg = model.cfg
+    ds = WaveDataset(data, split, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
+    names = ds.names if limit is None else ds.names[:: max(1, len(ds.names) // limit)][:limit]
+    ds = WaveDataset(data, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar, names=names)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    loader = DataLoader(ds, batch_size=16, collate_fn=collate)
+    n = 0
+    for batch in loader:
+        res = model(normalise(batch["image"]), batch.get("raster") if cfg.use_lidar else None)
+        for b, name in enumerate(batch["name"]):
+            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b))}
+            doc["total_boundaries"] = len(doc["boundaries"])
+            atomic_write_text(out / f"{name}.json", json.dumps(doc))
+            n += 1
+    return n
+
+
+def add_predict_parser(subparsers) -> None:
+    p = subparsers.add_parser("predict", help="write BF++ predictions in the paper's schema for openloop eval")
+    p.add_argument("--weights", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--split", default=None, help="train / val / ood (default: all frames)")
+    p.add_argument("--out", required=True)
+    p.add_argument("--limit", type=int, default=None, help="an evenly spread subset of N frames")
+    p.set_defaults(func=lambda a: print(f"wrote {predict_dir(a.weights, a.data, a.split, a.out, a.limit)} "
+                                        f"predictions to {a.out}") or 0)
 
 
 if __name__ == "__main__":
