@@ -13,12 +13,9 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from wzbench.geometry import as_points, rect_corners  # noqa: E402
 from wzbench.scenarios import model as M  # noqa: E402
 
-DEVICE_COLOURS = {
-    "traffic_cone": "#ff7f0e", "drum": "#d62728", "type3_barricade": "#9467bd", "fence_panel": "#8c564b",
-    "movable_barrier": "#e377c2", "vertical_panel": "#bcbd22", "jersey_barrier": "#7f7f7f",
-    "fshape_barrier": "#17becf", "constant_slope_barrier": "#1f3b73",
-}
-PROP_COLOURS = {"work_vehicle": "#ffd700", "worker": "#00c000", "parked_car": "#4c72b0", "sign": "#ff00ff"}
+_HEX = {k: "#%02x%02x%02x" % rgb for k, rgb in M.OBJECT_COLOURS.items()}
+DEVICE_COLOURS = {t: _HEX[t] for t in M.DEVICE_TYPES}
+PROP_COLOURS = {k: _HEX[k] for k in M.PROP_KINDS}
 LINE_STYLES = {"dashed_white": ("white", (0, (3, 4))), "solid_white": ("white", "-"),
                "solid_yellow": ("#f5c400", "-"), "double_yellow": ("#f5c400", "-")}
 

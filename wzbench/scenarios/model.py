@@ -49,6 +49,22 @@ DEVICE_BLUEPRINTS = {
     "constant_slope_barrier": "static.prop.constantslopebarrier",
 }
 PROP_KINDS = ("work_vehicle", "worker", "parked_car", "sign")
+# one colour per device type and prop kind (0-255 RGB) for every top-down picture (atlas, sim render)
+OBJECT_COLOURS: dict[str, tuple[int, int, int]] = {
+    "traffic_cone": (255, 120, 0),
+    "drum": (255, 80, 20),
+    "type3_barricade": (250, 250, 250),
+    "fence_panel": (70, 110, 200),
+    "movable_barrier": (250, 210, 0),
+    "vertical_panel": (255, 160, 40),
+    "jersey_barrier": (185, 185, 180),
+    "fshape_barrier": (205, 200, 190),
+    "constant_slope_barrier": (160, 160, 150),
+    "work_vehicle": (250, 190, 20),
+    "worker": (190, 255, 40),
+    "parked_car": (120, 80, 160),
+    "sign": (255, 60, 200),
+}
 LINE_TYPES = ("none", "dashed_white", "solid_white", "solid_yellow", "double_yellow")
 LANE_KINDS = ("travel", "shoulder", "ramp", "branch")
 GEOMETRY_KINDS = ("straight", "circular", "poly")

@@ -15,6 +15,7 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
 from wzbench import geometry as G  # noqa: E402
+from wzbench.scenarios.model import OBJECT_COLOURS  # noqa: E402
 
 BG = (112, 132, 96)
 ASPHALT = (64, 64, 68)
@@ -25,21 +26,7 @@ YELLOW = (240, 200, 40)
 ROUTE = (60, 200, 230)
 EGO = (40, 220, 90)
 TRAFFIC = (70, 120, 230)
-COLOURS = {
-    "traffic_cone": (255, 120, 0),
-    "drum": (255, 80, 20),
-    "type3_barricade": (250, 250, 250),
-    "fence_panel": (70, 110, 200),
-    "movable_barrier": (250, 210, 0),
-    "vertical_panel": (255, 160, 40),
-    "jersey_barrier": (185, 185, 180),
-    "fshape_barrier": (205, 200, 190),
-    "constant_slope_barrier": (160, 160, 150),
-    "work_vehicle": (250, 190, 20),
-    "worker": (190, 255, 40),
-    "parked_car": (120, 80, 160),
-    "sign": (255, 60, 200),
-}
+COLOURS = OBJECT_COLOURS
 KNOCKED = (110, 60, 30)
 
 
