@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from agents.bfpp.train import IMAGE_NOISE, normalise
+from agents.bfpp.train import IMAGE_NOISE, export_weights, normalise  # noqa: F401 (export_weights re-exported)
 from agents.tfpp.data import TFPPDataset, collate_tfpp
 from agents.tfpp.model import TFPP, TFPPConfig, parameter_count, tfpp_loss
 from wzbench.errors import InputError
@@ -38,11 +38,6 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[TFPP, dict]:
     model = TFPP(TFPPConfig.from_dict(ck["config"]))
     model.load_state_dict(ck["model"])
     return model.eval(), ck
-
-
-def export_weights(ckpt: str | Path, dest: str | Path) -> None:
-    ck = torch.load(ckpt, map_location="cpu", weights_only=False)
-    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"]}, dest)
 
 
 @torch.no_grad()
