@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
+import torch  # noqa: E402  (a hard dependency: never skip)
 
 from wzbench.wave.camera import Camera  # noqa: E402
 from wzbench.wave.kitti import (KittiDataset, calib_for_camera, camera_pose_from_calib, export_kitti,  # noqa: E402

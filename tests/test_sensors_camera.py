@@ -8,7 +8,7 @@ from sim_fixtures import single_object_layout
 from wzbench.scenarios.model import DEVICE_SIZES
 from wzbench.sensors import semantic as S
 
-pytest.importorskip("moderngl")
+import moderngl  # noqa: E402,F401  (a hard dependency: never skip)
 from wzbench.sensors.gl import RendererUnavailable, context  # noqa: E402
 
 try:

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
+import torch  # noqa: E402  (a hard dependency: never skip)
 
 from wzbench.wave.anchors import N_ANCHORS  # noqa: E402
 from wzbench.wave.dataset import WaveDataset, collate, hash_split  # noqa: E402
