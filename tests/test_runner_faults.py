@@ -80,6 +80,15 @@ class KillsItsProcess(_Faulty):
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+class ClosesPipeThenDies(_Faulty):
+    """Widens the window in which the parent sees the worker's pipe closed while the worker is still alive."""
+
+    def fault(self, obs, t):
+        os.closerange(3, 4096)
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 class SetupRaises(ExpertAgent):
     def setup(self, plan, config):
         if config["route_id"] == 0:
@@ -156,8 +165,9 @@ def test_parent_watchdog_ends_an_agent_deaf_to_its_alarm(tmp_path):
     assert got["RouteScenario_1_rep0"]["status"] == "Perfect"  # a fresh worker took the next route
 
 
-def test_agent_killing_its_worker_is_isolated(tmp_path):
-    doc, recs, code = run(tmp_path, "KillsItsProcess", workers=1)
+@pytest.mark.parametrize("agent", ["KillsItsProcess", "ClosesPipeThenDies"])
+def test_agent_killing_its_worker_is_isolated(tmp_path, agent):
+    doc, recs, code = run(tmp_path, agent, workers=1)
     bad = recs["RouteScenario_0_rep0"]
     assert bad["status"] == "Failed - Agent crashed" and "worker died (signal 9)" in bad["fault"]
     assert recs["RouteScenario_1_rep0"]["status"] == "Perfect"

@@ -175,12 +175,13 @@ class LocalPoolExecutor:
                     if not pending:
                         break
                     w = pool[i]
+                    if w is not None and w.task is not None:
+                        continue  # busy, or died with a route: the harvest below records that route first
                     if w is None or not w.proc.is_alive():
                         if w is not None:
                             w.kill()
                         w = pool[i] = _Worker(ctx)
-                    if w.task is None:
-                        w.send(pending.popleft())
+                    w.send(pending.popleft())
                 busy = [w for w in pool if w is not None and w.task is not None]
                 mp_wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=self.poll)
                 now = time.monotonic()
@@ -191,7 +192,8 @@ class LocalPoolExecutor:
                     try:
                         if w.conn.poll():
                             result = w.conn.recv()
-                    except (EOFError, OSError):
+                    except (EOFError, OSError):  # the worker's end closed: it is exiting; reap it
+                        w.proc.join(5)
                         result = None
                     if result is None:
                         if not w.proc.is_alive():
