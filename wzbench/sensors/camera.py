@@ -90,8 +90,8 @@ class Camera:
     def pose(self, ego_x: float, ego_y: float, ego_yaw: float):
         return self.mount.pose(ego_x, ego_y, ego_yaw)
 
-    def _cull(self, pos, fwd):
-        r_max, cos_half = self.cull_range, self._cos_half
+    def _cull(self, pos, fwd, r_max: float):
+        cos_half = self._cos_half
         f2 = fwd[:2] / max(np.linalg.norm(fwd[:2]), 1e-9)
         steep = abs(fwd[2]) > 0.7
 
@@ -135,9 +135,10 @@ class Camera:
             _set(p, "u_hl_dir", (math.cos(pch) * c, math.cos(pch) * s, math.sin(pch)))
             _set(p, "u_hl_right", (-s, c, 0.0))
         self.fbo.clear(depth=1.0)
-        self.gpu.draw_ground(gp)
+        # the ground is cut by the view wedge and the far plane only: fogged-out ground still has depth and class
+        self.gpu.draw_ground(gp, self._cull(pos, axes[0], FAR))
         ctx.depth_func = "<"
-        self.gpu.draw_objects(prog, self.view_key, self._cull(pos, axes[0]))
+        self.gpu.draw_objects(prog, self.view_key, self._cull(pos, axes[0], self.cull_range))
         # the sky last, at the far plane: only pixels nothing else covered run its shader
         ctx.depth_func = "<="
         self.sky_vao.render()

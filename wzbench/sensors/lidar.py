@@ -102,6 +102,8 @@ class Lidar:
         rgt = np.column_stack([-np.sin(va), np.cos(va), np.zeros_like(va)])
         pr = fwd + uc[:, None] * rgt + vc[:, None] * np.array([0.0, 0.0, 1.0])
         self.pix_dirs = pr / np.linalg.norm(pr, axis=1, keepdims=True)
+        self.dirs_cols = np.ascontiguousarray(self.dirs.T)  # (3, beams): column math in sweep()
+        self.pix_dirs_cols = np.ascontiguousarray(self.pix_dirs.T)
         self.pix_angle = np.arccos(np.clip(np.einsum("ij,ij->i", self.pix_dirs, self.dirs), -1.0, 1.0))
         size = (4 * self.vw, self.vh)
         self.rb_plane = self.ctx.renderbuffer(size, 4, dtype="f4")
@@ -145,28 +147,30 @@ class Lidar:
             prog["u_vp"].write(vp)
             gprog["u_vp"].write(vp)
             ctx.viewport = (k * self.vw, 0, self.vw, self.vh)
-            self.gpu.draw_ground(gprog)
+            cull = self._cull(pos, va, sensor_yaw)
+            self.gpu.draw_ground(gprog, cull)
             ctx.depth_func = "<"
-            self.gpu.draw_objects(prog, (self.view_key, int(k)), self._cull(pos, va, sensor_yaw))
+            self.gpu.draw_objects(prog, (self.view_key, int(k)), cull)
         plane = np.frombuffer(self.fbo.read(components=4, attachment=0, dtype="f4"), np.float32).reshape(-1, 4)
         tagf = np.frombuffer(self.fbo.read(components=1, attachment=1, dtype="f4"), np.float32)
-        pl = plane[self.pix]
         tf = tagf[self.pix]
-        hit = tf > 0.5
-        d = self.dirs[hit]
-        pl = pl[hit].astype(np.float64)
-        n, off = pl[:, :3], pl[:, 3]
+        hit = np.flatnonzero(tf > 0.5)  # beams that met a surface (integer index: one gather per array)
+        nx, ny, nz, off = plane[self.pix[hit]].T.astype(np.float64)
+        dx, dy, dz = self.dirs_cols[:, hit]
+        qx, qy, qz = self.pix_dirs_cols[:, hit]
+        dn = dx * nx + dy * ny + dz * nz
         with np.errstate(divide="ignore", invalid="ignore"):
-            t_beam = off / np.einsum("ij,ij->i", d, n)
-            t_pix = off / np.einsum("ij,ij->i", self.pix_dirs[hit], n)
-        cos_inc = np.abs(np.einsum("ij,ij->i", d, n))
+            t_beam = off / dn
+            t_pix = off / (qx * nx + qy * ny + qz * nz)
+        cos_inc = np.abs(dn)
         # on one plane the beam and pixel ranges differ by about t * angle / cos(incidence); more means the beam
         # left the pixel's surface (a silhouette): keep the pixel's own point then
         allowed = 2.0 * np.abs(t_pix) * (self.pix_angle[hit] + 1e-4) / np.maximum(cos_inc, 0.02) + 0.02
         bad = ~np.isfinite(t_beam) | (t_beam <= 0) | (np.abs(t_beam - t_pix) > allowed)
         r = np.where(bad, t_pix, t_beam)
-        tags = tf[hit].astype(np.int64)
-        refl = tf[hit] - tags
+        tf = tf[hit]
+        tags = tf.astype(np.int64)
+        refl = tf - tags
         # weather: deterministic for (seed, frame)
         rng = np.random.default_rng([self.seed & 0x7FFFFFFF, int(frame), 7])
         lt = self.light
@@ -176,10 +180,14 @@ class Lidar:
         if lt.lidar_jitter > 0:
             r = r + rng.normal(0.0, lt.lidar_jitter, len(r))
         inten = refl * (0.3 + 0.7 * cos_inc) * np.exp(-(ATMOSPHERE + 2 * lt.lidar_k) * r)
-        pts = np.empty((int(keep.sum()), 4), dtype=np.float32)
-        pts[:, :3] = d[keep] * r[keep, None]
-        pts[:, 3] = inten[keep]
-        self.last_tags = tags[keep].astype(np.uint8)
+        k = np.flatnonzero(keep)
+        rk = r[k]
+        pts = np.empty((len(k), 4), dtype=np.float32)
+        pts[:, 0] = dx[k] * rk
+        pts[:, 1] = dy[k] * rk
+        pts[:, 2] = dz[k] * rk
+        pts[:, 3] = inten[k]
+        self.last_tags = tags[k].astype(np.uint8)
         return pts, self.last_tags
 
     def release(self) -> None:

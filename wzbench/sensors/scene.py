@@ -1,9 +1,10 @@
 """The scene of one World: static ground / road / marking geometry built once from the layout, and instanced
 meshes for devices, props and traffic whose per-instance transforms are rewritten each frame.
 
-Ground layers (off-road, shoulders, lanes, markings) all lie in the z = 0 plane; they are drawn first, in that
-order, with the depth test off (painter's order inside one plane, so no z-fighting), writing depth; objects are
-then drawn with the depth test on.
+Ground layers (off-road, shoulders, lanes, markings) all lie in the z = 0 plane; they are drawn first, top layer
+first, each with its own depth offset so that a lower layer fails the depth test where an upper one was drawn (no
+z-fighting, each pixel shaded once). Each layer's triangles are grouped in CHUNK-sized cells, so a view draws only
+the cells it can see. Objects are then drawn with the depth test on.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ DASH, GAP = 3.0, 9.0  # m (10 ft line, 30 ft gap)
 LINE_W = 0.15
 SIMPLIFY_TOL = 0.02  # m
 LANE_OVERLAP = 0.05  # m
+CHUNK = 25.0  # m: ground triangles are grouped into cells this size, so views draw only the cells they see
 
 
 def _flat_tris(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, colour, mat, sem) -> np.ndarray:
@@ -48,6 +50,15 @@ def _frame(pts: np.ndarray):
     t = np.concatenate([d[:1], d[:-1] + d[1:], d[-1:]])
     t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
     return np.column_stack([-t[:, 1], t[:, 0]]), G.cumulative_length(pts)
+
+
+def _split_long(pts: np.ndarray, max_len: float) -> np.ndarray:
+    """Insert evenly spaced points on polyline segments longer than `max_len`."""
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(1, int(math.ceil(float(np.hypot(*(b - a))) / max_len)))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.concatenate(out)
 
 
 def _strip(pts, nrm, d0: float, d1: float, colour, mat, sem) -> np.ndarray:
@@ -98,6 +109,7 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
         if len(dense) < 2:
             continue
         pts = G.simplify(dense, SIMPLIFY_TOL)  # straight runs -> one quad; curves keep ~2 cm chords
+        pts = _split_long(pts, CHUNK)  # ... but no quad longer than a chunk (collinear points: same surface)
         nrm, s = _frame(pts)
         hw = ln.width / 2
         ov = LANE_OVERLAP  # neighbours overlap a little: no seams from independently simplified edges
@@ -112,18 +124,55 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
     return np.concatenate(layers).astype(np.float32)
 
 
-def ground_layers(layout: M.Layout) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Ground triangles and the (first vertex, count) of the off-road, shoulder, lane and marking layers."""
+class GroundChunks:
+    """Triangles of one ground layer grouped by cell: `first` / `count` vertex ranges, cell centre `xy` and the
+    `radius` that bounds every vertex of the cell's triangles."""
+
+    def __init__(self, first: np.ndarray, count: np.ndarray, xy: np.ndarray, radius: np.ndarray):
+        self.first, self.count, self.xy, self.radius = first, count, xy, radius
+
+
+def _chunked(layer: np.ndarray, start: int) -> tuple[np.ndarray, GroundChunks]:
+    """Sort a layer's triangles by the cell of their centroid; return them and the cells' ranges."""
+    tri = layer.reshape(-1, 3, layer.shape[1])
+    if not len(tri):
+        empty = np.zeros(0, np.int64)
+        return layer, GroundChunks(empty, empty, np.zeros((0, 2)), np.zeros(0))
+    cen = tri[:, :, 0:2].mean(axis=1)
+    cell = np.floor(cen / CHUNK).astype(np.int64)
+    key = (cell[:, 0] - cell[:, 0].min()) * (cell[:, 1].max() - cell[:, 1].min() + 1) + cell[:, 1] - cell[:, 1].min()
+    order = np.argsort(key, kind="stable")
+    tri, key = tri[order], key[order]
+    bounds = np.flatnonzero(np.diff(key)) + 1
+    firsts = np.concatenate([[0], bounds])
+    counts = np.diff(np.concatenate([firsts, [len(tri)]]))
+    xy = np.zeros((len(firsts), 2))
+    rad = np.zeros(len(firsts))
+    for k, (f, c) in enumerate(zip(firsts, counts)):
+        v = tri[f:f + c, :, 0:2].reshape(-1, 2).astype(np.float64)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        xy[k] = (lo + hi) / 2
+        rad[k] = float(np.hypot(*(v - xy[k]).T).max())
+    chunks = GroundChunks((start + 3 * firsts).astype(np.int64), (3 * counts).astype(np.int64), xy, rad)
+    return tri.reshape(-1, layer.shape[1]), chunks
+
+
+def ground_layers(layout: M.Layout) -> tuple[np.ndarray, list[tuple[int, int]], list[GroundChunks]]:
+    """Ground triangles, the (first vertex, count) of the off-road, shoulder, lane and marking layers, and each
+    layer's cells (triangles sorted by cell inside their layer)."""
     g = ground_geometry(layout)
     sem = g[:, 10]
-    spans, start = [], 0
+    spans, chunks, parts, start = [], [], [], 0
     for ids in ((S.OFFROAD,), (S.SHOULDER,), (S.ROAD,), (S.MARKING,)):
         n = 0
         while start + n < len(g) and sem[start + n] in ids:
             n += 1
+        tris, ch = _chunked(g[start:start + n], start)
+        parts.append(tris)
         spans.append((start, n))
+        chunks.append(ch)
         start += n
-    return g, spans
+    return np.concatenate(parts), spans, chunks
 
 
 class Group:
@@ -143,7 +192,7 @@ class Scene:
 
     def __init__(self, layout: M.Layout):
         self.layout = layout
-        self.ground, self.ground_spans = ground_layers(layout)
+        self.ground, self.ground_spans, self.ground_chunks = ground_layers(layout)
         self.groups: list[Group] = []
         dev_types = np.array([d.type for d in layout.devices], dtype=object)
         self._dev_groups: list[Group] = []
@@ -253,9 +302,11 @@ class GPUScene:
             self.vaos[k] = vao
         return vao
 
-    def draw_ground(self, prog) -> None:
+    def draw_ground(self, prog, cull=None) -> None:
         """The z = 0 layers, top layer first, each pulled towards the viewer by a depth offset so that later
-        (lower) layers fail the depth test where an upper one was drawn: every pixel is shaded once."""
+        (lower) layers fail the depth test where an upper one was drawn: every pixel is shaded once.
+        `cull(xy (N, 2), radius (N,)) -> bool mask` keeps the ground cells the view can see (one indirect
+        multi-draw per layer)."""
         k = (id(prog), "ground")
         vao = self.vaos.get(k)
         if vao is None:
@@ -265,11 +316,34 @@ class GPUScene:
         ctx.depth_func = "<"
         # constant offsets (a slope factor would lift the far road over objects); the huge off-road quad is pushed
         # away, the others pulled forward, with margins above the depth interpolation error of long triangles
-        for level, (first, n) in reversed(list(enumerate(self.scene.ground_spans))):
-            if n:
-                ctx.polygon_offset = (0.0, LAYER_OFFSETS[level])
+        for level in reversed(range(len(self.scene.ground_spans))):
+            first, n = self.scene.ground_spans[level]
+            if not n:
+                continue
+            ctx.polygon_offset = (0.0, LAYER_OFFSETS[level])
+            if cull is None:
                 vao.render(vertices=n, first=first)
+                continue
+            ch = self.scene.ground_chunks[level]
+            vis = np.flatnonzero(cull(ch.xy, ch.radius))
+            if not len(vis):
+                continue
+            # DrawArraysIndirectCommand (count, instances, first, base instance); moderngl strides commands by 20
+            # bytes, the DrawElements size, so each row carries one padding word
+            cmd = np.zeros((len(vis), 5), dtype=np.uint32)
+            cmd[:, 0], cmd[:, 1], cmd[:, 2] = ch.count[vis], 1, ch.first[vis]
+            vao.render_indirect(self._indirect(cmd), count=len(vis))
         ctx.polygon_offset = (0.0, 0.0)
+
+    def _indirect(self, cmd: np.ndarray):
+        data = cmd.tobytes()
+        buf = getattr(self, "_cmd_buf", None)
+        if buf is None or buf.size < len(data):
+            if buf is not None:
+                buf.release()
+            buf = self._cmd_buf = self.ctx.buffer(reserve=max(len(data), 4096), dynamic=True)
+        buf.write(data)
+        return buf
 
     def _instances(self, g: Group, view, data: np.ndarray):
         key = (g.name, view)
