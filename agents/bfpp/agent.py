@@ -3,7 +3,8 @@
 Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> two trajectory options ->
 route-command masking -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
-Decision rate 10 Hz; one intra-op thread.
+Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py,
+`backend=` / WZBENCH_BACKEND: auto | onnx | torch).
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import torch
 
 from agents.bfpp.decode import ANCHORS, decode, select_option
 from agents.bfpp.train import load_model, normalise
+from agents.onnx_backend import onnx_model
 from agents.control import BFPPController
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
                            SensorSpec, gnss_to_xy, yaw_from_compass)
@@ -29,7 +31,8 @@ class BFPPAgent:
     track = SENSORS
     decision_hz = 10.0
 
-    def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1, **_):
+    def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
+                 backend: str | None = None, **_):
         if variant not in DEFAULT_WEIGHTS:
             raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
         self.variant = variant
@@ -40,6 +43,11 @@ class BFPPAgent:
         torch.set_num_threads(max(1, int(threads)))
         self.model, _ = load_model(self.weights)
         self.cfg = self.model.cfg
+        h, w = self.cfg.image_height, self.cfg.image_width
+        example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
+        self.onnx = onnx_model(backend, self.weights, lambda: _Outputs(self.model), example,
+                               ("image", "lidar")[:len(example)], _Outputs.NAMES)
+        self.backend = "onnx" if self.onnx is not None else "torch"
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
 
@@ -65,7 +73,12 @@ class BFPPAgent:
             if lidar.shape[-1] == 3:
                 lidar = lidar.permute(2, 0, 1)
             lidar = lidar[None]
-        out = self.model(normalise(rgb)[None], lidar)
+        image = normalise(rgb)[None]
+        if self.onnx is not None and (lidar is not None or not self.cfg.use_lidar):  # the graph needs its inputs
+            arrays = self.onnx(image.numpy(), *([lidar.numpy()] if lidar is not None else []))
+            out = {k: torch.from_numpy(a) for k, a in zip(_Outputs.NAMES, arrays)}
+        else:
+            out = self.model(image, lidar)
         return decode(out, 0)
 
     def run_step(self, obs, timestamp: float) -> Control:
@@ -90,6 +103,20 @@ class BFPPAgent:
 
     def destroy(self) -> None:
         self.model = None
+
+
+class _Outputs(torch.nn.Module):
+    """The model's outputs that decoding reads, as a tuple (the exported graph)."""
+
+    NAMES = ("y", "vis", "obj", "range")
+
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, image, lidar=None):
+        out = self.model(image, lidar)
+        return tuple(out[k] for k in self.NAMES)
 
 
 class BFPPCameraAgent(BFPPAgent):

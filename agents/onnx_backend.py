@@ -1,0 +1,117 @@
+"""ONNX Runtime inference for the shipped torch models (about 1.8x faster than eager torch on one CPU thread).
+
+A model is exported once per (weights file sha256, input shapes, torch version) into the cache
+(`$WZBENCH_CACHE`, default `~/.cache/wzbench`, sub-folder `onnx/`; written atomically, so parallel workers may
+race safely) and run with one intra-op thread. Sessions are kept per process, so a worker builds each session
+once for all its routes.
+
+Backends: `torch` (eager), `onnx` (ONNX Runtime; an error if it cannot be used), `auto` (ONNX Runtime when
+`onnxruntime` and `onnx` import and the export succeeds, else eager torch with one warning line). Choose with
+the agent's `backend=` argument or the `WZBENCH_BACKEND` environment variable; the default is `auto`.
+Both backends are deterministic; their outputs differ by float rounding (about 1e-4), so closed-loop runs
+are bit-reproducible per backend, not across backends.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from wzbench.errors import InputError
+
+BACKENDS = ("auto", "onnx", "torch")
+OPSET = 17
+_SESSIONS: dict[str, object] = {}
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("WZBENCH_CACHE") or Path.home() / ".cache" / "wzbench")
+
+
+def file_sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def resolve_backend(backend: str | None) -> str:
+    name = (backend or os.environ.get("WZBENCH_BACKEND") or "auto").strip().lower()
+    if name not in BACKENDS:
+        raise InputError("agent backend", "backend / WZBENCH_BACKEND", f"{name!r} is not one of {', '.join(BACKENDS)}")
+    return name
+
+
+class OnnxModel:
+    """A torch module's forward as an ONNX Runtime session: `model(*arrays) -> list of float32 arrays`."""
+
+    def __init__(self, path: Path, input_names: Sequence[str]):
+        key = str(path)
+        if key not in _SESSIONS:
+            import onnxruntime as ort
+
+            so = ort.SessionOptions()
+            so.intra_op_num_threads = 1
+            so.inter_op_num_threads = 1
+            so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+            _SESSIONS[key] = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+        self.session = _SESSIONS[key]
+        self.input_names = list(input_names)
+        self.path = path
+
+    def __call__(self, *arrays: np.ndarray) -> list[np.ndarray]:
+        feed = {n: np.ascontiguousarray(a, dtype=np.float32) for n, a in zip(self.input_names, arrays)}
+        return self.session.run(None, feed)
+
+
+def export(module: torch.nn.Module, example: tuple[torch.Tensor, ...], input_names: Sequence[str],
+           output_names: Sequence[str], path: Path) -> Path:
+    """Export `module` (eval mode, fixed shapes) to `path` atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".onnx.tmp")
+    os.close(fd)
+    try:
+        # grad mode on: under no_grad, eval-mode attention takes a fused fast path that has no ONNX export
+        with warnings.catch_warnings(), torch.enable_grad():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(module.eval(), example, tmp, input_names=list(input_names),
+                              output_names=list(output_names), opset_version=OPSET, dynamo=False)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def onnx_model(backend: str | None, weights: str | Path, module_factory: Callable[[], torch.nn.Module],
+               example: tuple[torch.Tensor, ...], input_names: Sequence[str],
+               output_names: Sequence[str]) -> OnnxModel | None:
+    """The ONNX Runtime model for `weights` under `backend`, or None for eager torch.
+
+    `module_factory()` returns the torch module to export (only called when the cache has no export yet)."""
+    name = resolve_backend(backend)
+    if name == "torch":
+        return None
+    try:
+        import onnx  # noqa: F401  (the exporter needs it)
+        import onnxruntime  # noqa: F401
+
+        shapes = "_".join("x".join(str(s) for s in t.shape) for t in example)
+        stem = Path(weights).stem
+        path = cache_dir() / "onnx" / f"{stem}-{file_sha256(weights)[:16]}-{shapes}-torch{torch.__version__}.onnx"
+        if not path.exists():
+            export(module_factory(), example, input_names, output_names, path)
+        return OnnxModel(path, input_names)
+    except Exception as exc:
+        if name == "onnx":
+            raise InputError(str(weights), "backend", f"ONNX Runtime unavailable: {type(exc).__name__}: {exc}")
+        print(f"wzbench: ONNX Runtime unavailable ({type(exc).__name__}: {exc}); using eager torch", file=sys.stderr)
+        return None
