@@ -1,4 +1,4 @@
-"""Criteria of protocol wzbench-v1 driven with hand-made trajectories (no simulator)."""
+"""Criteria of protocol wzbench-v2 driven with hand-made trajectories (no simulator)."""
 import math
 from dataclasses import dataclass
 
@@ -64,6 +64,18 @@ def test_route_not_completed_when_far_from_the_last_point():
         rc.update(float(x), 12.0)  # parallel, 12 m to the side: points are passed, the target is not reached
     assert rc.index == 100 and not rc.completed
     assert rc.percentage == 100.0  # every point passed, yet the target was not reached
+
+
+def test_points_are_not_passed_from_15_m_or_more_away():
+    """A parallel wrong branch (a fork taken the wrong way) earns no completion once 15 m from the route."""
+    rc = C.RouteCompletion(straight_route())
+    for x in np.arange(0.5, 101, 0.5):
+        rc.update(float(x), 15.0)
+    assert rc.index == 0 and rc.percentage == 0.0
+    rc = C.RouteCompletion(straight_route())
+    for x in np.arange(0.5, 101, 0.5):
+        rc.update(float(x), 0.0 if x <= 40.5 else 20.0)  # on the route past x = 40, then on a branch 20 m away
+    assert rc.index == 40 and rc.percentage == 40.0
 
 
 # ---------------------------------------------------------------------------------------- outside route lanes

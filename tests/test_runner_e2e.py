@@ -48,7 +48,7 @@ def test_results_json_is_a_leaderboard_checkpoint(expert3):
     assert code == 0
     doc = load(out)
     assert list(doc)[:7] == ["_checkpoint", "entry_status", "eligible", "sensors", "values", "labels", "protocol"]
-    assert doc["protocol"] == "wzbench-v1" and doc["entry_status"] == "Finished" and doc["eligible"] is True
+    assert doc["protocol"] == "wzbench-v2" and doc["entry_status"] == "Finished" and doc["eligible"] is True
     assert list(doc["_checkpoint"]) == ["global_record", "progress", "records"]
     assert doc["_checkpoint"]["progress"] == [3, 3]
     assert len(doc["values"]) == 15 and len(doc["labels"]) == 15

@@ -88,7 +88,7 @@ def test_refuses_different_route_sets_and_intersect_reports_drops(tmp_path):
 
 
 def test_refuses_protocol_and_catalogue_mismatch(tmp_path):
-    da, db = _pair(tmp_path, b={"protocol": "wzbench-v2"})
+    da, db = _pair(tmp_path, b={"protocol": "wzbench-v1"})
     with pytest.raises(InputError, match="protocol"):
         compare_dirs([da, db], tmp_path / "o", intersect=True, resamples=10, plots=False)
     da, db = _pair(tmp_path / "c", a={"header": {"catalogue_hash": "abc"}}, b={"header": {"catalogue_hash": "def"}})

@@ -1,4 +1,4 @@
-"""The evaluation criteria of protocol wzbench-v1 (spec/closed-loop-metrics.md sec. 2), one small class each.
+"""The evaluation criteria of protocol wzbench-v2 (spec/closed-loop-metrics.md sec. 2), one small class each.
 
 Each criterion is pure state + `update(...)`: it never reads the simulator, only the numbers the tick loop
 passes in, so the tests drive them with hand-made trajectories. Messages follow CARLA's texts.
@@ -13,6 +13,7 @@ from wzbench.runner.route import RouteGeometry
 COMPLETION_WINDOW = 3  # route points looked at per tick
 COMPLETION_PCT = 99.0
 COMPLETION_DISTANCE = 10.0  # m to the last point
+PASS_RADIUS = 15.0  # m: a point is not passed from farther away (wzbench-v2; = DEVIATION_SOFT, "away" starts there)
 DEVIATION_WINDOW = 6
 DEVIATION_HARD = 30.0  # m
 DEVIATION_SOFT = 15.0  # m
@@ -48,7 +49,12 @@ def _loc(x: float, y: float, z: float = 0.0) -> str:
 
 
 class RouteCompletion:
-    """Index into the dense route: a point is passed when (ego - p) . forward(p) > 0 (next 3 points per tick)."""
+    """Index into the dense route: a point is passed when (ego - p) . forward(p) > 0 and |ego - p| < 15 m (next 3
+    points per tick).
+
+    The distance bound is wzbench's one change to CARLA's rule (protocol wzbench-v2): without it, an ego that
+    takes the wrong branch of a fork or exit keeps "passing" the points of the parallel route branch and can
+    reach RC 100 before the 30 m deviation fires (DS 100 for the wrong branch)."""
 
     def __init__(self, route: RouteGeometry):
         self.route = route
@@ -71,7 +77,8 @@ class RouteCompletion:
         old = self.index
         last = len(r.px) - 1
         for i in range(old + 1, min(old + COMPLETION_WINDOW, last) + 1):
-            if (x - r.px[i]) * r.fx[i] + (y - r.py[i]) * r.fy[i] > 0.0:
+            dx, dy = x - r.px[i], y - r.py[i]
+            if dx * r.fx[i] + dy * r.fy[i] > 0.0 and dx * dx + dy * dy < PASS_RADIUS * PASS_RADIUS:
                 self.index = i
         if not self.completed and self.passed_length / r.length * 100.0 > COMPLETION_PCT and \
                 math.hypot(x - r.px[last], y - r.py[last]) < COMPLETION_DISTANCE:

@@ -14,7 +14,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from wzbench import PROTOCOL
+from wzbench import PROTOCOL, SEED_NAMESPACE
 from wzbench.agent import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
@@ -48,8 +48,8 @@ class RunOptions:
 
 
 def derive_seed(base: int, route_id: int, repetition: int) -> int:
-    """Deterministic, distinct per (route, repetition): first 31 bits of sha256('wzbench-v1/base/route/rep')."""
-    digest = hashlib.sha256(f"{PROTOCOL}/{base}/{route_id}/{repetition}".encode()).digest()
+    """Deterministic, distinct per (route, repetition): first 31 bits of sha256('<SEED_NAMESPACE>/base/route/rep')."""
+    digest = hashlib.sha256(f"{SEED_NAMESPACE}/{base}/{route_id}/{repetition}".encode()).digest()
     return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
 
 

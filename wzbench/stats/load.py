@@ -17,7 +17,7 @@ import pandas as pd
 
 from wzbench.errors import InputError
 
-PROTOCOL = "wzbench-v1"
+from wzbench import PROTOCOL
 RESULTS = "results.json"
 ROUTES_CSV = "routes.csv"
 PERFECT_DS = 99.9

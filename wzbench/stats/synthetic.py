@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wzbench import PROTOCOL
+
 WEATHERS = ("clear_day", "foggy_dusk", "storm_night")
 INFRACTION_KEYS = ("collisions_layout", "collisions_pedestrian", "collisions_vehicle", "red_light",
                    "stop_infraction", "outside_route_lanes", "min_speed_infractions",
@@ -67,7 +69,7 @@ def record(route: int, rep: int, layout: dict, ds: float, collisions: list[tuple
     }
 
 
-def write_run(out: str | Path, agent: str, ds, layouts: list[dict], reps: int = 1, protocol: str = "wzbench-v1",
+def write_run(out: str | Path, agent: str, ds, layouts: list[dict], reps: int = 1, protocol: str = PROTOCOL,
               drop: set[int] = frozenset(), collisions: dict | None = None, header: dict | None = None) -> Path:
     """ds: array of shape (3 * len(layouts),) or (reps, 3 * len(layouts)); `drop`: route ids left out;
     collisions: route id -> list of (x, y)."""
