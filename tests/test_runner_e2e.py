@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from wzbench.runner.results import CSV_COLUMNS
+from wzbench.runner.results import CSV_COLUMNS, without_wall_clock
 from wzbench.runner.run import RunOptions, derive_seed, run_benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,15 +25,6 @@ def load(out):
     return json.loads((Path(out) / "results.json").read_text())
 
 
-def strip_wall(doc):
-    """results.json without wall-clock fields (duration_system in records and in the global record)."""
-    doc = json.loads(json.dumps(doc))
-    for r in doc["_checkpoint"]["records"]:
-        r["meta"].pop("duration_system")
-    g = doc["_checkpoint"]["global_record"]
-    if g:
-        g["meta"].pop("duration_system")
-    return doc
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +49,8 @@ def test_results_json_is_a_leaderboard_checkpoint(expert3):
     assert [r["index"] for r in recs] == [0, 1, 2]
     for r in recs:
         assert len(r["trajectory_hash"]) == 64
+        t = r["timing"]  # one decision per 20 Hz tick for the expert (decision_hz 20)
+        assert t["decisions"] == r["ticks"] and t["agent_ms"] > 0 and t["sensor_ms"] > 0
         assert r["weather_id"] in ("clear_day", "foggy_dusk", "storm_night")
         assert r["status"] == "Perfect" and r["scores"]["score_composed"] == 100.0
         assert r["seed"] == derive_seed(0, int(r["route_id"].split("_")[1]), 0)
@@ -81,14 +74,14 @@ def test_routes_csv_and_summary(expert3):
 def test_same_seed_gives_identical_results_apart_from_wall_times(expert3, tmp_path):
     out, _, _ = expert3
     run(tmp_path, route_ids="0-2")
-    assert strip_wall(load(tmp_path)) == strip_wall(load(out))
+    assert without_wall_clock(load(tmp_path)) == without_wall_clock(load(out))
 
 
 def test_pool_workers_give_the_same_results_as_in_process(expert3, tmp_path):
     out, _, _ = expert3
     _, code = run(tmp_path, route_ids="0-2", workers=2)
     assert code == 0
-    assert strip_wall(load(tmp_path)) == strip_wall(load(out))
+    assert without_wall_clock(load(tmp_path)) == without_wall_clock(load(out))
 
 
 def test_repetitions_have_distinct_recorded_seeds(tmp_path):
@@ -110,8 +103,8 @@ def test_resume_runs_only_missing_routes_and_matches_a_direct_run(expert3, tmp_p
     run(tmp_path, route_ids="0-2", resume=True)
     printed = capsys.readouterr().out
     assert "RouteScenario_2_rep0" in printed and "RouteScenario_0_rep0 " not in printed
-    resumed = strip_wall(load(tmp_path))
-    direct = strip_wall(load(out))
+    resumed = without_wall_clock(load(tmp_path))
+    direct = without_wall_clock(load(out))
     resumed["route_ids"] = direct["route_ids"]
     assert resumed == direct
 

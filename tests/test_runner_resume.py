@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from wzbench.runner.results import without_wall_clock
+
 ROOT = Path(__file__).resolve().parents[1]
 ROUTE_IDS = "0-5"
 N = 6
@@ -22,11 +24,6 @@ def cmd(out, *extra):
             "--no-progress", "--out", str(out), *extra]
 
 
-def strip_wall(doc):
-    for r in doc["_checkpoint"]["records"]:
-        r["meta"].pop("duration_system")
-    doc["_checkpoint"]["global_record"]["meta"].pop("duration_system")
-    return doc
 
 
 def progress(out):
@@ -86,8 +83,8 @@ def test_sigkill_then_resume_gives_the_uninterrupted_results(reference, tmp_path
         assert partial["entry_status"] == "Started" and partial["_checkpoint"]["global_record"] == {}
     done = subprocess.run(cmd(out, "--resume"), cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    resumed = strip_wall(json.loads((out / "results.json").read_text()))
-    assert resumed == strip_wall(json.loads((reference / "results.json").read_text()))
+    resumed = without_wall_clock(json.loads((out / "results.json").read_text()))
+    assert resumed == without_wall_clock(json.loads((reference / "results.json").read_text()))
     ran = [line for line in done.stdout.splitlines() if line.startswith("RouteScenario_")]
     assert len(ran) == N - max(killed_at, 0)  # recorded routes were not run again
 

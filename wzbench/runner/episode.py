@@ -161,7 +161,7 @@ def fault_record(task: RouteTask, reason: str, fault: str, route_length: float =
 
 
 def _extras(task: RouteTask, work_zone: dict, traj_hash: str | None, outside_pct: float, ticks: int, fault: str,
-            video: str | None, track: str | None = None) -> dict:
+            video: str | None, track: str | None = None, timing: dict | None = None) -> dict:
     return {
         "layout_id": task.layout_id,
         "family": task.family,
@@ -176,6 +176,7 @@ def _extras(task: RouteTask, work_zone: dict, traj_hash: str | None, outside_pct
         "attempts": task.attempt,
         "video": video,
         "trajectory_hash": traj_hash,
+        "timing": timing,  # wall clock (not deterministic): decisions, mean ms per decision in sensors / run_step
     }
 
 
@@ -254,9 +255,11 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         control = Control()
         notes: list[str] = []  # non-fatal problems, appended to the record's fault text
         tick = 0
+        decisions, t_sensors, t_agent = 0, 0.0, 0.0
         while True:
             if tick % every == 0:
                 hb.phase(PHASE_SIM)
+                t0 = time.perf_counter()
                 try:
                     obs = observer.observe(tick, tick * DT)
                 except Exception as exc:
@@ -264,8 +267,12 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                     fault = _fault_text(exc)
                     break
                 hb.phase(PHASE_AGENT)
+                t1 = time.perf_counter()
                 try:
                     control = _as_control(limit.call(task.agent_timeout, agent.run_step, obs, tick * DT))
+                    decisions += 1
+                    t_sensors += t1 - t0
+                    t_agent += time.perf_counter() - t1
                 except AgentTimeout:
                     evaluator.abort(C.AGENT_CRASHED)
                     fault = f"run_step took longer than {task.agent_timeout:g} s"
@@ -316,8 +323,11 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         except Exception as exc:  # never lose the record for a video
             notes.append(f"video: {_fault_text(exc)}")
     fault = "; ".join(([fault] if fault else []) + notes)
+    n = max(decisions, 1)
+    timing = {"decisions": decisions, "sensor_ms": round(1e3 * t_sensors / n, 3),
+              "agent_ms": round(1e3 * t_agent / n, 3)}
     extras = _extras(task, zone.result(), hasher.finish(world_hash), evaluator.outside.percentage, tick, fault,
-                     video, info["track"])
+                     video, info["track"], timing)
     rec = make_record(route_id=task.route_id, repetition=task.repetition, scenario_name=task.scenario_name,
                       weather_id=task.weather_id, town=task.town, infractions=infractions,
                       rc=evaluator.completion.percentage, outside_pct=evaluator.outside.percentage,

@@ -24,8 +24,8 @@ CSV_COLUMNS = ("route_id", "repetition", "layout_id", "town", "family", "device_
                "route_completion", "infraction_penalty", "status", "success", "perfect", "collisions_layout",
                "collisions_vehicle", "collisions_pedestrian", "device_strikes", "device_strikes_by_type",
                "outside_route_lanes_pct", "time_in_closed_area", "zone_mean_speed", "zone_speed_limit",
-               "min_device_clearance", "duration_game", "duration_system", "trajectory_hash", "seed", "attempts",
-               "video")
+               "min_device_clearance", "duration_game", "duration_system", "sensor_ms", "agent_ms", "trajectory_hash",
+               "seed", "attempts", "video")
 
 
 class ResultsStore:
@@ -157,6 +157,8 @@ def _csv_value(rec: dict, col: str):
         return "" if v is None else v
     if col in ("duration_game", "duration_system"):
         return rec["meta"][col]
+    if col in ("sensor_ms", "agent_ms"):
+        return (rec.get("timing") or {}).get(col, "")
     v = rec.get(col)
     return "" if v is None else v
 
@@ -182,3 +184,14 @@ def format_table(summary: dict) -> str:
         for g, b in groups.items():
             lines.append(row(f"  {g}", b))
     return "\n".join(lines)
+
+
+def without_wall_clock(doc: dict) -> dict:
+    """A copy of a results.json document without its wall-clock fields (`meta.duration_system` of the records
+    and of the global record, each record's `timing`): what must be identical between two runs of one seed."""
+    doc = json.loads(json.dumps(doc))
+    ck = doc["_checkpoint"]
+    for r in ck["records"] + ([ck["global_record"]] if ck.get("global_record") else []):
+        r.get("meta", {}).pop("duration_system", None)
+        r.pop("timing", None)
+    return doc
