@@ -51,7 +51,8 @@ def resolve_backend(backend: str | None) -> str:
 
 
 class OnnxModel:
-    """A torch module's forward as an ONNX Runtime session: `model(*arrays) -> list of float32 arrays`."""
+    """A torch module's forward as an ONNX Runtime session: `model(*arrays) -> list of arrays` (inputs in the
+    dtypes of the export example)."""
 
     def __init__(self, path: Path, input_names: Sequence[str]):
         key = str(path)
@@ -68,7 +69,7 @@ class OnnxModel:
         self.path = path
 
     def __call__(self, *arrays: np.ndarray) -> list[np.ndarray]:
-        feed = {n: np.ascontiguousarray(a, dtype=np.float32) for n, a in zip(self.input_names, arrays)}
+        feed = {n: np.ascontiguousarray(a) for n, a in zip(self.input_names, arrays)}  # dtypes as exported
         return self.session.run(None, feed)
 
 

@@ -7,6 +7,7 @@ import torch
 
 from agents.bfpp.agent import BFPPCameraAgent, BFPPCameraLidarAgent
 from agents.onnx_backend import resolve_backend
+from agents.tfpp.agent import TFPPAgent
 from wzbench.errors import InputError
 
 
@@ -35,6 +36,17 @@ def test_onnx_matches_torch(cls, one_torch_thread, tmp_path):
         for ea, eb in zip(a, b):
             assert np.abs(np.asarray(ea["y"]) - np.asarray(eb["y"])).max() < 1e-3
             assert abs(ea["score"] - eb["score"]) < 1e-3
+
+
+def test_tfpp_onnx_matches_torch(one_torch_thread):
+    fast, ref = TFPPAgent(backend="onnx"), TFPPAgent(backend="torch")
+    rng = np.random.default_rng(0)
+    bgra = rng.integers(0, 256, (fast.cfg.image_height, fast.cfg.image_width, 4), dtype=np.uint8)
+    pts = np.column_stack([rng.uniform(-30, 30, (3000, 2)), rng.uniform(-1.5, 1.0, 3000),
+                           rng.random(3000)]).astype(np.float32)
+    for command in (0, 1, 2):
+        a, b = fast.predict(bgra, pts, command), ref.predict(bgra, pts, command)
+        assert np.abs(a["path"] - b["path"]).max() < 1e-3 and abs(a["speed"] - b["speed"]) < 1e-3
 
 
 def test_backend_names_are_checked(monkeypatch):

@@ -4,7 +4,7 @@ Camera (192x108 by default) + the perception LiDAR's bird's-eye grid -> TFPP -> 
 target-speed distribution -> TF++'s controller (agents/tfpp/controller.py: steering PID on the angle to the
 aim point, speed PID on the expected target speed). The route command (GNSS + compass localisation on the
 route plan, RouteTracker) conditions the model; no other route information reaches it. Decision rate 10 Hz
-(as BF++), one intra-op thread.
+(as BF++), one intra-op thread, ONNX Runtime by default (agents/onnx_backend.py; `backend=` / WZBENCH_BACKEND).
 
 Weights: `agents/weights/tfpp_tiny.pt`, or $WZBENCH_TFPP_WEIGHTS, or {"weights": PATH} in --agent-config (read
 in setup(); the sensor rig comes from the constructor's weights, so a config override must share its resolution).
@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from agents.bfpp.train import normalise
+from agents.onnx_backend import onnx_model
 from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController
 from agents.tfpp.data import command_index
@@ -34,14 +35,16 @@ class TFPPAgent:
     track = SENSORS
     decision_hz = 10.0
 
-    def __init__(self, weights: str | None = None, threads: int = 1, **_):
+    def __init__(self, weights: str | None = None, threads: int = 1, backend: str | None = None, **_):
         self.weights = Path(weights or os.environ.get("WZBENCH_TFPP_WEIGHTS", DEFAULT_WEIGHTS))
         if not self.weights.exists():
             raise InputError(str(self.weights), "<file>", "TF++-style weights not found (train with "
                              "`wzbench-train tfpp`, or set WZBENCH_TFPP_WEIGHTS)")
         torch.set_num_threads(max(1, int(threads)))
+        self.backend_choice = backend
         self.model, _ = load_model(self.weights)
         self.cfg = self.model.cfg
+        self._build_backend()
         self.controller = TFPPController()
         self.tracker: RouteTracker | None = None
         self.last: dict = {}
@@ -60,14 +63,29 @@ class TFPPAgent:
             if (model.cfg.image_width, model.cfg.image_height) != (self.cfg.image_width, self.cfg.image_height):
                 raise InputError(str(w), "config", "weights at another resolution than the constructor's rig")
             self.model, self.cfg, self.weights = model, model.cfg, Path(w)
+            self._build_backend()
         self.tracker = RouteTracker(plan)
         self.controller = TFPPController()
+
+    def _build_backend(self) -> None:
+        h, w = self.cfg.image_height, self.cfg.image_width
+        example = (torch.zeros(1, 3, h, w), torch.from_numpy(bev_grid(np.zeros((0, 4), np.float32)))[None],
+                   torch.zeros(1, dtype=torch.int64))
+        self.onnx = onnx_model(self.backend_choice, self.weights, lambda: _Outputs(self.model), example,
+                               ("image", "bev", "command"), _Outputs.NAMES)
+        self.backend = "onnx" if self.onnx is not None else "torch"
 
     @torch.no_grad()
     def predict(self, bgra: np.ndarray, lidar_points: np.ndarray, command: int) -> dict:
         rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
         bev = torch.from_numpy(bev_grid(lidar_points))[None]
-        out = self.model(normalise(rgb)[None], bev, torch.tensor([command]))
+        image = normalise(rgb)[None]
+        if self.onnx is not None:
+            path, speed, logits = self.onnx(image.numpy(), bev.numpy(), np.array([command], dtype=np.int64))
+            out = {"path": torch.from_numpy(path), "speed": torch.from_numpy(speed),
+                   "speed_logits": torch.from_numpy(logits)}
+        else:
+            out = self.model(image, bev, torch.tensor([command]))
         return {"path": out["path"][0].numpy().astype(float), "speed": float(out["speed"][0]),
                 "probs": out["speed_logits"][0].softmax(-1).numpy()}
 
@@ -87,3 +105,17 @@ class TFPPAgent:
 
     def destroy(self) -> None:
         self.model = None
+
+
+class _Outputs(torch.nn.Module):
+    """The outputs the agent reads, as a tuple (the exported graph)."""
+
+    NAMES = ("path", "speed", "speed_logits")
+
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, image, bev, command):
+        out = self.model(image, bev, command)
+        return tuple(out[k] for k in self.NAMES)
