@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import bfpp_loss
@@ -94,10 +94,24 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None) -> dict:
     return {"loss": {k: v / max(n, 1) for k, v in sums.items()}, "metrics": metrics, "frames": n}
 
 
+def multi_option_frames(ds) -> np.ndarray:
+    """Bool per frame: its annotation has two or more trajectory options (a fork or exit ahead)."""
+    out = np.zeros(len(ds), dtype=bool)
+    for i in range(len(ds)):
+        opts = {b.get("option_id") for b in ds.annotation(i)["boundaries"]
+                if b.get("boundary_type") == "driving_center_line"}
+        out[i] = len(opts) >= 2
+    return out
+
+
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
           lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
-          val_batches: int | None = None, seed: int = 0, log=print) -> Path:
-    """Train; checkpoints `last.pt` each epoch (resumable) and `best.pt` (best validation total loss)."""
+          val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0) -> Path:
+    """Train; checkpoints `last.pt` each epoch (resumable) and `best.pt` (best validation total loss).
+
+    `oversample_multi` > 1 draws frames with two trajectory options that many times more often (a seeded
+    weighted sampler with replacement, epoch length unchanged): they are ~1 % of WAVE frames, too few for the
+    second option's confidence, which the route command needs to choose a branch."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if threads:
@@ -131,8 +145,16 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         if epoch > 0 and stage(epoch) != stage(epoch - 1):
             opt = torch.optim.AdamW(set_trainable(model, stage(epoch)), lr=stage_lr(epoch), weight_decay=0.05)
         g.manual_seed(seed * 1000 + epoch)
-        loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
-                            num_workers=0)
+        if oversample_multi != 1.0:
+            if epoch == start_epoch:
+                multi = multi_option_frames(train_ds)
+                weights = torch.from_numpy(np.where(multi, float(oversample_multi), 1.0))
+                log(f"oversampling {int(multi.sum())} two-option frames x{oversample_multi:g}")
+            sampler = WeightedRandomSampler(weights, num_samples=len(train_ds), replacement=True, generator=g)
+            loader = DataLoader(train_ds, batch_size=batch_size, sampler=sampler, collate_fn=collate, num_workers=0)
+        else:
+            loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
+                                num_workers=0)
         model.train()
         total_steps = epochs * len(loader)
         t0, sums, seen = time.time(), {}, 0
@@ -212,6 +234,8 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
     b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
     b.add_argument("--limit", type=int, default=None, help="train on an evenly spread subset of N frames")
+    b.add_argument("--oversample-multi", type=float, default=1.0,
+                   help="draw frames with two trajectory options K times more often (forks / exits)")
     b.set_defaults(func=cmd_train)
     from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
 
@@ -236,8 +260,10 @@ def cmd_train(args) -> int:
     if args.lidar and not args.init and not args.resume:
         raise InputError("--init", "<missing>", "the camera+LiDAR model starts from a BF++-Camera checkpoint")
     train_ds, val_ds = make_datasets(args.data, cfg, args.limit)
+    if not args.oversample_multi > 0:
+        raise InputError("--oversample-multi", str(args.oversample_multi), "must be > 0")
     train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
-          args.threads, args.val_batches)
+          args.threads, args.val_batches, oversample_multi=args.oversample_multi)
     return 0
 
 

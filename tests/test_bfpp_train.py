@@ -1,0 +1,56 @@
+"""BF++ training: two-option frames are found and oversampled; the run trains, validates and checkpoints."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from agents.bfpp.train import main, multi_option_frames
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def annotation(options: list[str]) -> dict:
+    bs = [{"coefficients": [0, 0, 0, -1.75 + 3.5 * i], "y_range": [0.0, 70.0], "boundary_type": "lane_boundary",
+           "line_type": "solid_white"} for i in range(2)]
+    bs += [{"coefficients": [0, 1e-3 * k, 0.05 * k, 0.0], "y_range": [0.5, 29.0], "boundary_type": "driving_center_line",
+            "command": "LEFT" if k else "STRAIGHT", "option_id": o} for k, o in enumerate(options)]
+    return {"image_name": "x.png", "metadata": {"frame_id": 0, "workzone_scenario_number": "s", "Time": "day",
+                                                 "Rain": "no_rain", "Work_zone_object": "drum"},
+            "boundaries": bs, "total_boundaries": len(bs)}
+
+
+@pytest.fixture
+def data(tmp_path):
+    root = tmp_path / "data"
+    (root / "images").mkdir(parents=True)
+    (root / "annotations").mkdir()
+    for i in range(8):
+        name = f"f{i:03d}"
+        Image.fromarray(np.full((108, 192, 3), 25 * i, np.uint8)).save(root / "images" / f"{name}.png")
+        d = annotation(["left", "right"] if i in (1, 6) else ["main"])
+        d["image_name"] = f"{name}.png"
+        (root / "annotations" / f"{name}.json").write_text(json.dumps(d))
+    names = [f"f{i:03d}" for i in range(8)]
+    (root / "splits.json").write_text(json.dumps({"frames": {"train": names[:6], "val": names[6:]}}))
+    return root
+
+
+def test_multi_option_frames_and_an_oversampled_run(data, tmp_path, capsys):
+    from wzbench.wave.dataset import WaveDataset
+
+    ds = WaveDataset(data, "train", resolution=(192, 108))
+    assert multi_option_frames(ds).tolist() == [False, True, False, False, False, False]
+    run = tmp_path / "run"
+    assert main(["bfpp", "--config", "tiny", "--data", str(data), "--out", str(run), "--epochs", "1",
+                 "--batch-size", "3", "--threads", "1", "--oversample-multi", "4"]) == 0
+    assert "oversampling 1 two-option frames x4" in capsys.readouterr().out
+    hist = json.loads((run / "history.json").read_text())
+    assert len(hist) == 1 and np.isfinite(hist[0]["train"]["total"]) and (run / "best.pt").exists()
+
+
+def test_oversample_must_be_positive(data, tmp_path, capsys):
+    assert main(["bfpp", "--data", str(data), "--out", str(tmp_path / "r"), "--oversample-multi", "0"]) == 2
+    assert "--oversample-multi" in capsys.readouterr().err
