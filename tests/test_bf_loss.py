@@ -15,6 +15,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 from agents.bf.loss import bf_loss, match_sample, targets_from_annotation, trajectory_set  # noqa: E402
 from agents.bf.model import BF, VARIANTS, make_config  # noqa: E402
+from wave_fixtures import write_tiny_dataset  # noqa: E402
 
 # a very small BF for CPU tests (same structure: 4 Swin stages with shifted windows, slots, adapters, heads)
 MICRO = dict(embed_dim=8, heads=(1, 1, 1, 1), d_model=32, ffn=64, adapter_dim=8, attn_heads=2, dropout=0.0,
@@ -110,20 +111,7 @@ def test_no_trajectory_annotated_is_fine():
 
 @pytest.fixture()
 def tiny_data(tmp_path):
-    from PIL import Image
-
-    root = tmp_path / "data"
-    (root / "images").mkdir(parents=True)
-    (root / "annotations").mkdir()
-    for i in range(8):
-        name = f"f{i:03d}"
-        Image.fromarray(np.full((32, 48, 3), 20 * i, np.uint8)).save(root / "images" / f"{name}.png")
-        d = scene(1 + i % 2)
-        d["image_name"] = f"{name}.png"
-        (root / "annotations" / f"{name}.json").write_text(json.dumps(d))
-    names = sorted(p.stem for p in (root / "annotations").glob("*.json"))
-    (root / "splits.json").write_text(json.dumps({"frames": {"train": names[:6], "val": names[6:]}}))
-    return root
+    return write_tiny_dataset(tmp_path / "data", [scene(1 + i % 2) for i in range(8)], (48, 32), n_train=6)
 
 
 def test_train_resume_and_ablation(tiny_data, tmp_path):

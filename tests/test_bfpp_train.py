@@ -5,9 +5,9 @@ import json
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from agents.bfpp.train import main, multi_option_frames
+from wave_fixtures import write_tiny_dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -24,18 +24,8 @@ def annotation(options: list[str]) -> dict:
 
 @pytest.fixture
 def data(tmp_path):
-    root = tmp_path / "data"
-    (root / "images").mkdir(parents=True)
-    (root / "annotations").mkdir()
-    for i in range(8):
-        name = f"f{i:03d}"
-        Image.fromarray(np.full((108, 192, 3), 25 * i, np.uint8)).save(root / "images" / f"{name}.png")
-        d = annotation(["left", "right"] if i in (1, 6) else ["main"])
-        d["image_name"] = f"{name}.png"
-        (root / "annotations" / f"{name}.json").write_text(json.dumps(d))
-    names = [f"f{i:03d}" for i in range(8)]
-    (root / "splits.json").write_text(json.dumps({"frames": {"train": names[:6], "val": names[6:]}}))
-    return root
+    anns = [annotation(["left", "right"] if i in (1, 6) else ["main"]) for i in range(8)]
+    return write_tiny_dataset(tmp_path / "data", anns, (192, 108), n_train=6)
 
 
 def test_multi_option_frames_and_an_oversampled_run(data, tmp_path, capsys):

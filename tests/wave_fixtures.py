@@ -1,0 +1,23 @@
+"""A tiny WAVE-layout dataset on disk for training-loop tests: flat grey images and the given annotations."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+
+def write_tiny_dataset(root: Path, annotations: list[dict], size: tuple[int, int], n_train: int) -> Path:
+    """images/fNNN.png (size = (width, height)) + annotations/fNNN.json; the first n_train frames train, the
+    rest val (splits.json)."""
+    (root / "images").mkdir(parents=True)
+    (root / "annotations").mkdir()
+    names = []
+    for i, ann in enumerate(annotations):
+        name = f"f{i:03d}"
+        Image.fromarray(np.full((size[1], size[0], 3), (20 * i) % 256, np.uint8)).save(root / "images" / f"{name}.png")
+        (root / "annotations" / f"{name}.json").write_text(json.dumps({**ann, "image_name": f"{name}.png"}))
+        names.append(name)
+    (root / "splits.json").write_text(json.dumps({"frames": {"train": names[:n_train], "val": names[n_train:]}}))
+    return root
