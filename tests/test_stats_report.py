@@ -41,3 +41,17 @@ def test_report_bad_input_is_one_line_exit_2(tmp_path):
                              text=True)
         assert res.returncode == 2
         assert len(res.stderr.strip().splitlines()) == 1 and "summary.json" in res.stderr
+
+
+def test_costs_add_parameters_and_ms_per_decision(tmp_path):
+    a, b = _run(tmp_path, "strong", 70.0), _run(tmp_path, "rulebook", 50.0)
+    costs = tmp_path / "costs.json"
+    costs.write_text(json.dumps([{"agent": "strong", "parameters": 2941617, "sensor_ms": 7.25, "agent_ms": 8.5}]))
+    md = leaderboard_markdown([a, b], costs).splitlines()
+    assert md[0].endswith("| parameters | ms / decision (sensors + agent) |")
+    assert md[2].endswith("| 2.94M | 15.8 (7.2 + 8.5) |")  # 7.25 rounds to even
+    assert md[3].endswith("| - | - |")  # no cost row for this agent
+    costs.write_text(json.dumps([{"agent": "strong", "parameters": 1}]))
+    res = subprocess.run([sys.executable, "-m", "wzbench", "report", str(a), "--costs", str(costs)], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "[0].sensor_ms" in res.stderr and len(res.stderr.strip().splitlines()) == 1

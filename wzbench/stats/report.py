@@ -1,7 +1,8 @@
 """`wzbench report DIR...`: a leaderboard table (Markdown) over any number of run directories.
 
 Reads each run's `summary.json` (and `routes.csv` for the wall time per route); the mean is always over all
-scheduled routes, and the table says how many were missing or crashed.
+scheduled routes, and the table says how many were missing or crashed. `--costs FILE` adds parameters and
+ms per decision (sensors + run_step) from `benchmarks/agent_latency.py --out FILE`, matched by agent name.
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from wzbench.errors import InputError
 
 COLUMNS = ("agent", "track", "DS", "RC", "IP", "SR %", "Perfect %", "collisions", "device strikes",
            "routes (missing / crashed)", "wall s / route")
+COST_COLUMNS = ("parameters", "ms / decision (sensors + agent)")
 
 
 def load_summary(run_dir: str | Path) -> dict:
@@ -55,10 +57,44 @@ def leaderboard_rows(dirs: list[str | Path]) -> list[dict]:
     return rows
 
 
-def leaderboard_markdown(dirs: list[str | Path]) -> str:
+def load_costs(path: str | Path) -> dict[str, dict]:
+    """Rows of `benchmarks/agent_latency.py --out` keyed by agent name."""
+    try:
+        rows = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(str(path), "<file>", "no such file (write it with benchmarks/agent_latency.py --out)") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(str(path), f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
+    if not isinstance(rows, list):
+        raise InputError(str(path), "<root>", "expected a list of rows")
+    out = {}
+    for i, r in enumerate(rows):
+        for key in ("agent", "parameters", "sensor_ms", "agent_ms"):
+            if key not in r:
+                raise InputError(str(path), f"[{i}].{key}", "missing")
+        out[str(r["agent"])] = r
+    return out
+
+
+def _cost_cells(row: dict | None) -> dict:
+    if row is None:
+        return {c: "-" for c in COST_COLUMNS}
+    n = int(row["parameters"])
+    params = "-" if n == 0 else f"{n / 1e6:.2f}M"
+    return {COST_COLUMNS[0]: params,
+            COST_COLUMNS[1]: f"{row['sensor_ms'] + row['agent_ms']:.1f} ({row['sensor_ms']:.1f} + {row['agent_ms']:.1f})"}
+
+
+def leaderboard_markdown(dirs: list[str | Path], costs: str | Path | None = None) -> str:
     rows = leaderboard_rows(dirs)
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(r[c] for c in COLUMNS) + " |" for r in rows]
+    columns = COLUMNS
+    if costs is not None:
+        table = load_costs(costs)
+        for r in rows:
+            r.update(_cost_cells(table.get(r["agent"])))
+        columns = COLUMNS + COST_COLUMNS
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(r[c] for c in columns) + " |" for r in rows]
     return "\n".join(lines)
 
 
@@ -66,11 +102,13 @@ def add_report_parser(subparsers) -> None:
     p = subparsers.add_parser("report", help="leaderboard table (Markdown) over run directories")
     p.add_argument("dirs", nargs="+", metavar="DIR", help="run directories with summary.json")
     p.add_argument("--out", default=None, help="also write the table to this file")
+    p.add_argument("--costs", default=None, metavar="JSON",
+                   help="parameters and ms per decision per agent (benchmarks/agent_latency.py --out)")
     p.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
-    text = leaderboard_markdown(args.dirs)
+    text = leaderboard_markdown(args.dirs, args.costs)
     print(text)
     if args.out:
         from wzbench.scenarios.layout_io import atomic_write_text
