@@ -1,6 +1,7 @@
 """Criteria of protocol wzbench-v2 driven with hand-made trajectories (no simulator)."""
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ from hypothesis import strategies as st
 from wzbench.runner import criteria as C
 from wzbench.runner.route import ClosedArea, LaneIndex, RouteGeometry
 from wzbench.runner.scoring import INFRACTION_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def straight_route(length=100, limit=10.0):
@@ -271,3 +274,20 @@ def test_closed_area_agrees_with_points_in_polygon_on_a_catalogue_layout():
     ref = points_in_polygon(q, poly)
     assert ref.any() and not ref.all()
     assert [area.contains(float(x), float(y)) for x, y in q] == ref.tolist()
+
+
+@pytest.mark.parametrize("layout_id", ["town03_fork_01", "town04_exit_ramp_01"])
+def test_the_other_branch_of_a_fork_or_exit_is_not_a_route_lane(layout_id):
+    """Lanes tagged only for the other trajectory option are not route lanes; untagged open lanes stay so."""
+    from wzbench.scenarios.layout_io import load_layout
+
+    layout = load_layout(ROOT / "scenarios" / "layouts" / f"{layout_id}.json")
+    idx = LaneIndex.from_layout(layout)
+    own = [c for c in layout.corridor if layout.route.option_id in c.option_ids]
+    other = [c for c in layout.corridor if c.option_ids and layout.route.option_id not in c.option_ids]
+    assert own and other
+    for lanes, expect in ((own, True), (other, False)):
+        c = np.asarray(lanes[0].centre, float)
+        k = len(c) - 5  # past the split, where the branches are apart
+        d = c[k + 1] - c[k]
+        assert idx.inside(float(c[k, 0]), float(c[k, 1]), math.atan2(d[1], d[0])) is expect

@@ -136,7 +136,11 @@ class LaneIndex:
 
     @classmethod
     def from_layout(cls, layout: M.Layout) -> "LaneIndex":
-        return cls([(np.asarray(c.centre, float), float(c.width)) for c in layout.corridor])
+        """The corridor lanes that serve the route's trajectory option: at a fork or exit the other branch is
+        not a route lane (CARLA's OutsideRouteLanesTest: the route's own lanes only)."""
+        opt = layout.route.option_id
+        lanes = [c for c in layout.corridor if not c.option_ids or opt in c.option_ids]
+        return cls([(np.asarray(c.centre, float), float(c.width)) for c in lanes])
 
     def inside(self, x: float, y: float, yaw: float) -> bool:
         """True when the point lies within width/2 + margin of a lane whose direction is within the wrong-way
