@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 
+from wzbench.runner.results import without_wall_clock
 from wzbench.runner.run import RunOptions, run_benchmark
 
 ray = pytest.importorskip("ray", reason="the optional extra `ray` is not installed")
@@ -13,10 +14,7 @@ ROUTES = str(ROOT / "scenarios" / "workzoneplan228.xml")
 
 
 def records(out):
-    recs = json.loads((Path(out) / "results.json").read_text())["_checkpoint"]["records"]
-    for r in recs:
-        r["meta"].pop("duration_system")
-    return recs
+    return without_wall_clock(json.loads((Path(out) / "results.json").read_text()))["_checkpoint"]["records"]
 
 
 def test_ray_executor_matches_in_process(tmp_path):
