@@ -19,7 +19,7 @@ import sys
 import tempfile
 import warnings
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -35,12 +35,20 @@ def cache_dir() -> Path:
     return Path(os.environ.get("WZBENCH_CACHE") or Path.home() / ".cache" / "wzbench")
 
 
+_SHA256: dict[tuple[str, int, int], str] = {}
+
+
 def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    """sha256 of a file, remembered per process for its (path, size, mtime): agents are built once per route."""
+    st = os.stat(path)
+    key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _SHA256:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        _SHA256[key] = h.hexdigest()
+    return _SHA256[key]
 
 
 def resolve_backend(backend: str | None) -> str:
@@ -48,6 +56,19 @@ def resolve_backend(backend: str | None) -> str:
     if name not in BACKENDS:
         raise InputError("agent backend", "backend / WZBENCH_BACKEND", f"{name!r} is not one of {', '.join(BACKENDS)}")
     return name
+
+
+class OutputTuple(torch.nn.Module):
+    """`model(*inputs)` returns a dict; the exported graph returns the entries named in `names`, in that order."""
+
+    def __init__(self, model: torch.nn.Module, names: Sequence[str]):
+        super().__init__()
+        self.model = model
+        self.names = tuple(names)
+
+    def forward(self, *inputs):
+        out = self.model(*inputs)
+        return tuple(out[k] for k in self.names)
 
 
 class OnnxModel:
@@ -92,12 +113,13 @@ def export(module: torch.nn.Module, example: tuple[torch.Tensor, ...], input_nam
     return path
 
 
-def onnx_model(backend: str | None, weights: str | Path, module_factory: Callable[[], torch.nn.Module],
+def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
                example: tuple[torch.Tensor, ...], input_names: Sequence[str],
                output_names: Sequence[str]) -> OnnxModel | None:
     """The ONNX Runtime model for `weights` under `backend`, or None for eager torch.
 
-    `module_factory()` returns the torch module to export (only called when the cache has no export yet)."""
+    `model(*example)` returns a dict; its `output_names` entries become the graph's outputs (exported only when
+    the cache has no export yet)."""
     name = resolve_backend(backend)
     if name == "torch":
         return None
@@ -109,7 +131,7 @@ def onnx_model(backend: str | None, weights: str | Path, module_factory: Callabl
         stem = Path(weights).stem
         path = cache_dir() / "onnx" / f"{stem}-{file_sha256(weights)[:16]}-{shapes}-torch{torch.__version__}.onnx"
         if not path.exists():
-            export(module_factory(), example, input_names, output_names, path)
+            export(OutputTuple(model, output_names), example, input_names, output_names, path)
         return OnnxModel(path, input_names)
     except Exception as exc:
         if name == "onnx":

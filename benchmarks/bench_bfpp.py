@@ -35,15 +35,15 @@ def latency_ms(model: BFPP, repeats: int) -> float:
 
 def onnx_latency_ms(model: BFPP, repeats: int) -> float:
     """The same forward exported to ONNX and run on ONNX Runtime with one thread."""
-    from agents.bfpp.agent import _Outputs
-    from agents.onnx_backend import OnnxModel, export
+    from agents.bfpp.agent import OUTPUTS
+    from agents.onnx_backend import OnnxModel, OutputTuple, export
 
     cfg = model.cfg
     x = torch.randn(1, 3, cfg.image_height, cfg.image_width)
     inputs = (x,) + ((torch.rand(1, 3, cfg.image_height, cfg.image_width),) if cfg.use_lidar else ())
     names = ("image", "lidar")[:len(inputs)]
     with tempfile.TemporaryDirectory() as tmp:
-        path = export(_Outputs(model), inputs, names, _Outputs.NAMES, Path(tmp) / "m.onnx")
+        path = export(OutputTuple(model, OUTPUTS), inputs, names, OUTPUTS, Path(tmp) / "m.onnx")
         run = OnnxModel(path, names)
         arrays = [t.numpy() for t in inputs]
         run(*arrays)

@@ -24,6 +24,7 @@ from wzbench.control import Control
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+OUTPUTS = ("y", "vis", "obj", "range")  # the model outputs decoding reads (the ONNX graph's outputs)
 DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_lidar_tiny.pt"}
 
 
@@ -45,8 +46,8 @@ class BFPPAgent:
         self.cfg = self.model.cfg
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
-        self.onnx = onnx_model(backend, self.weights, lambda: _Outputs(self.model), example,
-                               ("image", "lidar")[:len(example)], _Outputs.NAMES)
+        self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
+                               OUTPUTS)
         self.backend = "onnx" if self.onnx is not None else "torch"
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
@@ -76,7 +77,7 @@ class BFPPAgent:
         image = normalise(rgb)[None]
         if self.onnx is not None and (lidar is not None or not self.cfg.use_lidar):  # the graph needs its inputs
             arrays = self.onnx(image.numpy(), *([lidar.numpy()] if lidar is not None else []))
-            out = {k: torch.from_numpy(a) for k, a in zip(_Outputs.NAMES, arrays)}
+            out = {k: torch.from_numpy(a) for k, a in zip(OUTPUTS, arrays)}
         else:
             out = self.model(image, lidar)
         return decode(out, 0)
@@ -103,20 +104,6 @@ class BFPPAgent:
 
     def destroy(self) -> None:
         self.model = None
-
-
-class _Outputs(torch.nn.Module):
-    """The model's outputs that decoding reads, as a tuple (the exported graph)."""
-
-    NAMES = ("y", "vis", "obj", "range")
-
-    def __init__(self, model):
-        super().__init__()
-        self.model = model
-
-    def forward(self, image, lidar=None):
-        out = self.model(image, lidar)
-        return tuple(out[k] for k in self.NAMES)
 
 
 class BFPPCameraAgent(BFPPAgent):

@@ -71,8 +71,8 @@ class TFPPAgent:
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w), torch.from_numpy(bev_grid(np.zeros((0, 4), np.float32)))[None],
                    torch.zeros(1, dtype=torch.int64))
-        self.onnx = onnx_model(self.backend_choice, self.weights, lambda: _Outputs(self.model), example,
-                               ("image", "bev", "command"), _Outputs.NAMES)
+        self.onnx = onnx_model(self.backend_choice, self.weights, self.model, example, ("image", "bev", "command"),
+                               ("path", "speed", "speed_logits"))
         self.backend = "onnx" if self.onnx is not None else "torch"
 
     @torch.no_grad()
@@ -105,17 +105,3 @@ class TFPPAgent:
 
     def destroy(self) -> None:
         self.model = None
-
-
-class _Outputs(torch.nn.Module):
-    """The outputs the agent reads, as a tuple (the exported graph)."""
-
-    NAMES = ("path", "speed", "speed_logits")
-
-    def __init__(self, model):
-        super().__init__()
-        self.model = model
-
-    def forward(self, image, bev, command):
-        out = self.model(image, bev, command)
-        return tuple(out[k] for k in self.NAMES)
