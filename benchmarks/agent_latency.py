@@ -27,13 +27,14 @@ for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS"):
 AGENTS = "expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar"
 
 
-def parameters(agent_name: str) -> int:
-    """Parameters of the agent's learned model (0 for rule-based and privileged agents)."""
+def describe(agent_name: str) -> tuple[int, str | None]:
+    """(parameters of the agent's learned model, 0 for rule-based and privileged agents; its inference backend)."""
     from wzbench.agent import resolve_agent
 
     agent = resolve_agent(agent_name).load_class()()
     model = getattr(agent, "model", None)
-    return int(sum(p.numel() for p in model.parameters())) if model is not None else 0
+    params = int(sum(p.numel() for p in model.parameters())) if model is not None else 0
+    return params, getattr(agent, "backend", None)
 
 
 def measure(agent_name: str, routes: str) -> dict:
@@ -48,15 +49,9 @@ def measure(agent_name: str, routes: str) -> dict:
     n = sum(r["timing"]["decisions"] for r in recs)
     sensor = sum(r["timing"]["sensor_ms"] * r["timing"]["decisions"] for r in recs) / max(n, 1)
     agent = sum(r["timing"]["agent_ms"] * r["timing"]["decisions"] for r in recs) / max(n, 1)
-    backend = None
-    try:
-        from wzbench.agent import resolve_agent
-
-        backend = getattr(resolve_agent(agent_name).load_class()(), "backend", None)
-    except Exception:
-        pass
+    params, backend = describe(agent_name)
     return {"agent": agent_name, "routes": routes, "decisions": n, "sensor_ms": round(sensor, 2),
-            "agent_ms": round(agent, 2), "step_ms": round(sensor + agent, 2), "parameters": parameters(agent_name),
+            "agent_ms": round(agent, 2), "step_ms": round(sensor + agent, 2), "parameters": params,
             "backend": backend, "wall_s": round(sum(r["meta"]["duration_system"] for r in recs), 2)}
 
 
