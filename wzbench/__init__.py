@@ -1,7 +1,7 @@
 """wzbench: closed-loop benchmark for autonomous driving in road work zones."""
 
 __version__ = "0.1.0"
-PROTOCOL = "wzbench-v2"  # v2: route points are passed only from within 15 m (runner/criteria.py)
+PROTOCOL = "wzbench-v2"  # v2: points passed only from within 15 m; the other fork branch is not a route lane
 SEED_NAMESPACE = "wzbench-v1"  # route seeds: unchanged by protocol revisions that change only the scoring
 
 

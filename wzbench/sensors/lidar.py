@@ -180,14 +180,14 @@ class Lidar:
         if lt.lidar_jitter > 0:
             r = r + rng.normal(0.0, lt.lidar_jitter, len(r))
         inten = refl * (0.3 + 0.7 * cos_inc) * np.exp(-(ATMOSPHERE + 2 * lt.lidar_k) * r)
-        k = np.flatnonzero(keep)
-        rk = r[k]
-        pts = np.empty((len(k), 4), dtype=np.float32)
-        pts[:, 0] = dx[k] * rk
-        pts[:, 1] = dy[k] * rk
-        pts[:, 2] = dz[k] * rk
-        pts[:, 3] = inten[k]
-        self.last_tags = tags[k].astype(np.uint8)
+        kept = np.flatnonzero(keep)
+        rk = r[kept]
+        pts = np.empty((len(kept), 4), dtype=np.float32)
+        pts[:, 0] = dx[kept] * rk
+        pts[:, 1] = dy[kept] * rk
+        pts[:, 2] = dz[kept] * rk
+        pts[:, 3] = inten[kept]
+        self.last_tags = tags[kept].astype(np.uint8)
         return pts, self.last_tags
 
     def release(self) -> None:

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wzbench import PROTOCOL
 from wzbench.errors import InputError
 
-from wzbench import PROTOCOL
 RESULTS = "results.json"
 ROUTES_CSV = "routes.csv"
 PERFECT_DS = 99.9
