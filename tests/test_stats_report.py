@@ -55,3 +55,7 @@ def test_costs_add_parameters_and_ms_per_decision(tmp_path):
     res = subprocess.run([sys.executable, "-m", "wzbench", "report", str(a), "--costs", str(costs)], cwd=ROOT,
                          capture_output=True, text=True)
     assert res.returncode == 2 and "[0].sensor_ms" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    costs.write_text(json.dumps([7]))
+    res = subprocess.run([sys.executable, "-m", "wzbench", "report", str(a), "--costs", str(costs)], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "[0]: expected an object" in res.stderr and len(res.stderr.strip().splitlines()) == 1

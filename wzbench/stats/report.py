@@ -69,6 +69,8 @@ def load_costs(path: str | Path) -> dict[str, dict]:
         raise InputError(str(path), "<root>", "expected a list of rows")
     out = {}
     for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise InputError(str(path), f"[{i}]", "expected an object with agent, parameters, sensor_ms, agent_ms")
         for key in ("agent", "parameters", "sensor_ms", "agent_ms"):
             if key not in r:
                 raise InputError(str(path), f"[{i}].{key}", "missing")
