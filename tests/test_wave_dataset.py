@@ -67,3 +67,15 @@ def test_reads_our_frames_with_splits(tmp_path):
     assert it["targets"]["trajectory"]["y"].shape[0] >= 1
     with pytest.raises(Exception):
         WaveDataset(tmp_path, split="test")
+
+
+def test_spread_indices_is_an_even_subset_of_the_requested_size():
+    from wzbench.wave.dataset import spread_indices
+
+    assert spread_indices(10, None) == list(range(10))
+    assert spread_indices(10, 25) == list(range(10))
+    idx = spread_indices(1000, 7)
+    assert len(idx) == 7 and len(set(idx)) == 7 and idx[0] == 0 and idx == sorted(idx)
+    gaps = [b - a for a, b in zip(idx, idx[1:])]
+    assert max(gaps) - min(gaps) <= 1  # evenly spread
+    assert spread_indices(5, 0) == [0]

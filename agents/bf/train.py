@@ -23,7 +23,6 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
@@ -32,7 +31,7 @@ from agents.bf.loss import LAMBDA_TRAJ, bf_loss, targets_from_annotation
 from agents.bf.model import BF, BFConfig, make_config, parameter_count
 from agents.bfpp.train import IMAGE_NOISE, normalise
 from wzbench.errors import InputError
-from wzbench.wave.dataset import WaveDataset, collate
+from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
 MODELS = {"bf-integrated": "integrated", "bf-distinct": "distinct"}
 FINETUNE_EPOCHS = 8
@@ -221,8 +220,7 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
 def _spread(ds, limit: int | None):
     if limit is None or limit >= len(ds):
         return ds
-    idx = np.linspace(0, len(ds) - 1, max(1, int(limit))).round().astype(int)
-    return Subset(ds, sorted(set(idx.tolist())))
+    return Subset(ds, spread_indices(len(ds), limit))
 
 
 def make_datasets(data: str, resolution: tuple[int, int], raster: bool = False, holdout=None,

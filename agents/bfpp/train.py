@@ -20,7 +20,7 @@ from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
 from wzbench.errors import InputError
-from wzbench.wave.dataset import WaveDataset, collate
+from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
 IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
 IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
@@ -211,8 +211,7 @@ def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
     res = (cfg.image_width, cfg.image_height)
     train_ds = WaveDataset(data, "train", resolution=res, raster=cfg.use_lidar)
     if limit is not None and 0 < limit < len(train_ds):
-        step = len(train_ds) / limit
-        names = [train_ds.names[int(i * step)] for i in range(limit)]
+        names = [train_ds.names[i] for i in spread_indices(len(train_ds), limit)]
         train_ds = WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
     return train_ds, WaveDataset(data, "val", resolution=res, raster=cfg.use_lidar)
 
@@ -297,7 +296,7 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     model, _ = load_model(weights)
     cfg = model.cfg
     ds = WaveDataset(data, split, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
-    names = ds.names if limit is None else ds.names[:: max(1, len(ds.names) // limit)][:limit]
+    names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
     ds = WaveDataset(data, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar, names=names)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

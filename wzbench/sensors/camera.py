@@ -38,12 +38,22 @@ def programs(ctx, light: Lighting | None = None) -> dict:
 
 
 def _set(prog, name, value):
-    if name in prog:
-        u = prog[name]
-        if isinstance(value, np.ndarray):
-            u.write(value.astype("f4").tobytes())
-        else:
-            u.value = value
+    """Set a uniform the program kept (the compiler drops unused ones); a value equal to the one last written
+    through here is not written again (uniforms keep their values, and most are constant per camera)."""
+    u = prog.get(name, None)  # `name in prog` would scan the program's members
+    if u is None:
+        return
+    if isinstance(value, np.ndarray):
+        value = value.astype("f4").tobytes()
+    last = prog.extra if isinstance(prog.extra, dict) else {}
+    if name in last and last[name] == value:
+        return
+    if isinstance(value, bytes):
+        u.write(value)
+    else:
+        u.value = value
+    last[name] = value
+    prog.extra = last
 
 
 def set_lighting(prog, light: Lighting, seed: int, frame: int, res) -> None:

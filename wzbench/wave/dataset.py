@@ -45,6 +45,15 @@ def _load_rgb(path: Path, size: tuple[int, int] | None) -> np.ndarray:
         return np.asarray(im)
 
 
+def spread_indices(n: int, limit: int | None) -> list[int]:
+    """Indices of an evenly spread subset of `limit` of n items (all of them when limit is None or >= n): the
+    one subset rule of every `--limit` option (training, validation, prediction)."""
+    if limit is None or limit >= n:
+        return list(range(n))
+    limit = max(1, int(limit))
+    return [int(i * n / limit) for i in range(limit)]
+
+
 class WaveDataset(torch.utils.data.Dataset):
     def __init__(self, root: str | Path, split: str | None = None, resolution: tuple[int, int] | None = None,
                  raster: bool = False, normalize: bool = False, names: list[str] | None = None,
