@@ -44,3 +44,52 @@ def test_multi_option_frames_and_an_oversampled_run(data, tmp_path, capsys):
 def test_oversample_must_be_positive(data, tmp_path, capsys):
     assert main(["bfpp", "--data", str(data), "--out", str(tmp_path / "r"), "--oversample-multi", "0"]) == 2
     assert "--oversample-multi" in capsys.readouterr().err
+
+
+def test_epoch_order_is_the_shuffling_loaders_order(data):
+    import torch
+    from torch.utils.data import DataLoader
+
+    from agents.bfpp.train import epoch_order
+    from wzbench.wave.dataset import WaveDataset, collate
+
+    ds = WaveDataset(data, "train", resolution=(192, 108))
+    g = torch.Generator()
+    g.manual_seed(7)
+    names = [n for b in DataLoader(ds, batch_size=4, shuffle=True, generator=g, collate_fn=collate) for n in b["name"]]
+    g.manual_seed(7)
+    assert [ds.names[i] for i in epoch_order(len(ds), 4, g)] == names
+
+
+def test_a_run_resumed_mid_epoch_ends_where_the_uninterrupted_run_ends(data, tmp_path):
+    """Stop a run inside an epoch (the log callback raises after epoch 0's validation, before its end-of-epoch
+    checkpoint, so last.pt is the mid-epoch one); resuming gives bit-identical weights to the run never stopped
+    (same frame order, optimizer and random state)."""
+    import torch
+
+    from agents.bfpp.model import make_config
+    from agents.bfpp.train import make_datasets, train
+
+    cfg = make_config("tiny")
+    tr, va = make_datasets(str(data), cfg)
+    kw = dict(epochs=2, batch_size=2, threads=1, val_batches=1, save_every=1, oversample_multi=3.0)
+    train(cfg, tr, va, tmp_path / "full", log=lambda *_: None, **kw)
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_epoch_0(msg):
+        if msg.startswith("epoch 0:"):
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(cfg, tr, va, tmp_path / "cut", log=stop_after_epoch_0, **kw)
+    ck = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert ck["epoch"] == -1 and ck["partial"]["epoch"] == 0 and ck["partial"]["batches"] == 2  # 3 batches/epoch
+    logs = []
+    train(cfg, tr, va, tmp_path / "cut", resume=True, log=logs.append, **kw)
+    assert any("at epoch 0, batch 2" in m for m in logs)
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=False)
+    b = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == 1 and "partial" not in b
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])

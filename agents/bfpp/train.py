@@ -54,9 +54,10 @@ def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
 
 
 def save_checkpoint(path: Path, model: BFPP, opt, epoch: int, step: int, history: list, extra: dict) -> None:
+    """Atomic checkpoint: `epoch` is the last completed epoch; `extra` may hold a mid-epoch `partial` state."""
     tmp = path.with_suffix(".tmp")
     torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "epoch": epoch, "step": step, "history": history, **extra}, tmp)
+                "epoch": epoch, "step": step, "history": history, "rng": torch.get_rng_state(), **extra}, tmp)
     os.replace(tmp, path)
 
 
@@ -104,10 +105,26 @@ def multi_option_frames(ds) -> np.ndarray:
     return out
 
 
+def epoch_order(n: int, batch_size: int, generator: torch.Generator, weights: torch.Tensor | None = None
+                ) -> list[int]:
+    """The frame order of one epoch, exactly as a shuffling DataLoader (or, with `weights`, a weighted sampler
+    with replacement) driven by `generator` yields it; computed on indices, so no image is read. A run resumed
+    mid-epoch continues this list where its checkpoint stopped."""
+    if weights is None:
+        loader = DataLoader(range(n), batch_size=batch_size, shuffle=True, generator=generator, collate_fn=list)
+    else:
+        sampler = WeightedRandomSampler(weights, num_samples=n, replacement=True, generator=generator)
+        loader = DataLoader(range(n), batch_size=batch_size, sampler=sampler, collate_fn=list,
+                            generator=torch.Generator().manual_seed(0))  # not the global RNG (see train)
+    return [int(i) for b in loader for i in b]
+
+
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
           lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
-          val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0) -> Path:
-    """Train; checkpoints `last.pt` each epoch (resumable) and `best.pt` (best validation total loss).
+          val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0,
+          save_every: int | None = None) -> Path:
+    """Train; checkpoints `last.pt` each epoch and, with `save_every`, every that many steps inside an epoch
+    (resumable mid-epoch: same frame order, same random state), and `best.pt` (best validation total loss).
 
     `oversample_multi` > 1 draws frames with two trajectory options that many times more often (a seeded
     weighted sampler with replacement, epoch length unchanged): they are ~1 % of WAVE frames, too few for the
@@ -118,7 +135,7 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         torch.set_num_threads(threads)
     torch.manual_seed(seed)
     model = BFPP(cfg)
-    start_epoch, step, history = 0, 0, []
+    start_epoch, step, history, partial = 0, 0, [], None
     last = out / "last.pt"
     if init and not (resume and last.exists()):
         parent = torch.load(init, map_location="cpu", weights_only=False)
@@ -133,35 +150,45 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         ck = torch.load(last, map_location="cpu", weights_only=False)
         model.load_state_dict(ck["model"])
         start_epoch, step, history = ck["epoch"] + 1, ck["step"], ck["history"]
+        partial = ck.get("partial")  # a checkpoint taken inside epoch ck["epoch"] + 1
+        if ck.get("rng") is not None:
+            torch.set_rng_state(ck["rng"])
         opt = torch.optim.AdamW(set_trainable(model, stage(start_epoch)), lr=stage_lr(start_epoch), weight_decay=0.05)
-        if stage(ck["epoch"]) == stage(start_epoch):
+        if stage(partial["epoch"] if partial else ck["epoch"]) == stage(start_epoch):  # the state's own stage
             opt.load_state_dict(ck["optimizer"])
-        log(f"resumed from {last} at epoch {start_epoch}")
+        log(f"resumed from {last} at epoch {start_epoch}" + (f", batch {partial['batches']}" if partial else ""))
     log(f"BF++ {cfg.name}{'+LiDAR' if cfg.use_lidar else ''}: {parameter_count(model) / 1e6:.2f}M parameters, "
         f"{len(train_ds)} train / {len(val_ds)} val frames")
     g = torch.Generator().manual_seed(seed)
     best = min((h["val"]["loss"]["total"] for h in history), default=math.inf)
     for epoch in range(start_epoch, epochs):
-        if epoch > 0 and stage(epoch) != stage(epoch - 1):
+        if epoch > start_epoch and stage(epoch) != stage(epoch - 1):
             opt = torch.optim.AdamW(set_trainable(model, stage(epoch)), lr=stage_lr(epoch), weight_decay=0.05)
         g.manual_seed(seed * 1000 + epoch)
+        weights = None
         if oversample_multi != 1.0:
             if epoch == start_epoch:
                 multi = multi_option_frames(train_ds)
-                weights = torch.from_numpy(np.where(multi, float(oversample_multi), 1.0))
                 log(f"oversampling {int(multi.sum())} two-option frames x{oversample_multi:g}")
-            sampler = WeightedRandomSampler(weights, num_samples=len(train_ds), replacement=True, generator=g)
-            loader = DataLoader(train_ds, batch_size=batch_size, sampler=sampler, collate_fn=collate, num_workers=0)
-        else:
-            loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
-                                num_workers=0)
-        model.train()
-        total_steps = epochs * len(loader)
+            weights = torch.from_numpy(np.where(multi, float(oversample_multi), 1.0))
+        order = epoch_order(len(train_ds), batch_size, g, weights)
+        done = 0  # batches of this epoch already trained (a mid-epoch checkpoint)
         t0, sums, seen = time.time(), {}, 0
+        if partial is not None and partial["epoch"] == epoch:
+            done, sums, seen = partial["batches"], dict(partial["sums"]), partial["seen"]
+            t0 -= partial["seconds"]
+        partial = None
+        # its own generator: iterating a loader must not draw from the global RNG (noise, dropout), or a run
+        # resumed mid-epoch would draw differently from the uninterrupted one
+        loader = DataLoader(train_ds, batch_size=batch_size, sampler=order[done * batch_size:], collate_fn=collate,
+                            num_workers=0, generator=torch.Generator().manual_seed(seed))
+        model.train()
+        total_steps = epochs * math.ceil(len(order) / batch_size)
         try:
             from tqdm import tqdm
 
-            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5)
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=done,
+                      total=done + len(loader))
         except ImportError:
             it = loader
         for batch in it:
@@ -179,8 +206,13 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
             seen += len(batch["targets"])
             for k, v in logs.items():
                 sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
+            done += 1
             if hasattr(it, "set_postfix"):
                 it.set_postfix(loss=f"{logs['total']:.2f}")
+            if save_every and done % save_every == 0 and done * batch_size < len(order):
+                save_checkpoint(last, model, opt, epoch - 1, step, history,
+                                {"partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
+                                             "seconds": time.time() - t0}})
         train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches)
         rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": time.time() - t0,
@@ -233,6 +265,8 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--val-batches", type=int, default=None, help="cap validation batches per epoch")
     b.add_argument("--resolution", default=None, help="WxH model input (default: the config's)")
     b.add_argument("--limit", type=int, default=None, help="train on an evenly spread subset of N frames")
+    b.add_argument("--save-every", type=int, default=200,
+                   help="also checkpoint last.pt every N steps inside an epoch (0: at epoch ends only)")
     b.add_argument("--oversample-multi", type=float, default=1.0,
                    help="draw frames with two trajectory options K times more often (forks / exits)")
     b.set_defaults(func=cmd_train)
@@ -262,7 +296,7 @@ def cmd_train(args) -> int:
     if not args.oversample_multi > 0:
         raise InputError("--oversample-multi", str(args.oversample_multi), "must be > 0")
     train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
-          args.threads, args.val_batches, oversample_multi=args.oversample_multi)
+          args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every)
     return 0
 
 
