@@ -42,8 +42,9 @@ class BFAgent(BFPPAgent):
         if self.model.cfg.variant != variant:
             raise InputError(str(self.weights), "config", f"a bf-{self.model.cfg.variant} checkpoint, not bf-{variant}")
         self.cfg = self.model.cfg
-        # eager torch: an ONNX Runtime export of the Swin backbone ran no faster here (14.0 vs 13.8 ms per
-        # tiny forward on one thread), so BF keeps one backend
+        # eager torch: an ONNX Runtime export of the tiny models measured within this machine's noise of eager
+        # (one thread, under load: integrated 14.0 vs 13.8 ms eager, distinct 13.1 vs 14.3 ms), so BF keeps one
+        # backend
         self.backend = "torch"
         self.controller = BFPPController()
         self.tracker = None
