@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from agents.bfpp.decode import ANCHORS, decode, select_option, to_boundaries
+from agents.bfpp.decode import (ANCHORS, decode, distinct_options, lane_pair, reference_offset, select_option,
+                                to_boundaries, work_zone_within)
 from agents.bfpp.loss import bfpp_loss, masked_distance, match
 from agents.bfpp.model import (BFPP, QUERIES, anchor_distances, ground_coordinates, lidar_parameter_count,
                                make_config, parameter_count, project_to_image)
@@ -125,6 +126,11 @@ def test_command_masking_picks_the_compatible_option():
     assert select_option(ents, "RIGHT")["option"] == 1
     assert select_option(ents, "LEFT")["option"] == 0
     assert select_option(ents, "LANEFOLLOW")["score"] == pytest.approx(0.9, abs=1e-5)
+    # LANEFOLLOW masks nothing: the confident option wins even when the other stays nearer the lane (a shift)
+    shift = decode(_fake_out((0.1 * a, 0 * a), [0.8, 0.6]))
+    assert distinct_options(shift) is not None
+    assert select_option(shift, "LANEFOLLOW")["option"] == 0
+    assert select_option(shift, "STRAIGHT")["option"] == 1  # STRAIGHT keeps the one nearer the current lane
     same = decode(_fake_out((0 * a, 0.01 * a), [0.4, 0.8]))
     assert select_option(same, "LEFT")["option"] == 1  # not distinct: highest confidence wins
 
@@ -137,3 +143,44 @@ def test_decoded_boundaries_are_cubics_in_the_paper_schema():
     c = bounds[0]["coefficients"]
     assert len(c) == 4 and c[1] == pytest.approx(0.001, abs=1e-6)
     assert bounds[0]["y_range"][1] <= 30.0 + 1e-6
+
+
+def _ent(kind, y, score=0.9, rng=(1.5, 100.0), vis=None):
+    y = np.broadcast_to(np.asarray(y, dtype=np.float32), ANCHORS.shape).copy()
+    return {"type": kind, "query": 0, "option": 0, "y": y, "vis": np.ones(38, bool) if vis is None else vis,
+            "score": score, "range": np.array(rng, dtype=np.float32)}
+
+
+def test_lane_pair_needs_a_consistent_adjacent_pair():
+    lanes = [_ent("lane", -1.75), _ent("lane", 1.75), _ent("lane", 5.25)]
+    assert lane_pair(lanes, 6.0) == [(-1.75, 1.75), (-1.75, 1.75)]  # the nearest boundary on each side
+    assert lane_pair(lanes[1:], 6.0) is None  # no left boundary
+    assert lane_pair([_ent("lane", -3.5), _ent("lane", 3.5)], 6.0) is None  # 7 m apart: not one lane
+    assert lane_pair([_ent("lane", -1.75), _ent("lane", 1.75 + 0.1 * ANCHORS)], 6.0) is None  # 3.5 -> 4.1 m: 0.6 m
+    assert lane_pair([_ent("lane", -1.75), _ent("lane", 1.75, rng=(1.5, 10.0))], 6.0) is None  # not seen at 12 m
+    hidden = np.ones(38, bool)
+    hidden[np.argmin(np.abs(ANCHORS - 6.0))] = False
+    assert lane_pair([_ent("lane", -1.75), _ent("lane", 1.75, vis=hidden)], 6.0) is None
+
+
+def test_work_zone_within_measures_the_nearest_visible_anchor():
+    far = _ent("workzone", 3.0, rng=(30.0, 60.0))  # nearest anchor in range: the first at >= 30 m
+    first = ANCHORS[ANCHORS >= 30.0 - 1e-6].min()
+    assert work_zone_within([far], float(np.hypot(first, 3.0)) + 1e-3)
+    assert not work_zone_within([far], 25.0)
+    assert not work_zone_within([_ent("lane", 3.0)], 100.0)  # only work-zone boundaries count
+
+
+def test_reference_offset_snaps_to_the_lane_midpoint_except_near_work_zones():
+    lanes = [_ent("lane", -1.5), _ent("lane", 2.1)]  # midpoint +0.3 m
+    traj = _ent("trajectory", 0.8)
+    assert reference_offset(lanes + [traj], traj, 6.0) == (pytest.approx(0.3), True)
+    leaving = _ent("trajectory", 0.5 * ANCHORS / 6.0)  # 0.5 m at 6 m, 1.0 m at 12 m: inside, inside
+    assert reference_offset(lanes + [leaving], leaving, 6.0)[1]
+    exiting = _ent("trajectory", 0.2 * ANCHORS)  # 1.2 m at 6 m (inside), 2.4 m at 12 m (outside): follow it
+    assert reference_offset(lanes + [exiting], exiting, 6.0) == (pytest.approx(1.2, abs=1e-4), False)
+    near_wz = _ent("workzone", 3.0, rng=(10.0, 40.0))  # ~10.4 m away
+    assert reference_offset(lanes + [traj, near_wz], traj, 6.0) == (pytest.approx(0.8), False)
+    far_wz = _ent("workzone", 3.0, rng=(40.0, 90.0))
+    assert reference_offset(lanes + [traj, far_wz], traj, 6.0)[1]
+    assert reference_offset(lanes, None, 6.0) == (0.0, False)

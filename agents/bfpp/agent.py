@@ -1,7 +1,8 @@
 """BF++-Camera and BF++-Camera+LiDAR closed-loop agents (sensor track).
 
 Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> two trajectory options ->
-route-command masking -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
+route-command masking -> lane snapping (the midpoint of a consistent predicted lane pair, not within 25 m of
+a detected work zone) -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
 Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py,
 `backend=` / WZBENCH_BACKEND: auto | onnx | torch).
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.bfpp.decode import ANCHORS, decode, select_option
+from agents.bfpp.decode import decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
 from agents.onnx_backend import onnx_model
 from agents.control import BFPPController
@@ -51,6 +52,7 @@ class BFPPAgent:
         self.backend = "onnx" if self.onnx is not None else "torch"
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
+        self.snapped = False  # whether the last decision's aim point came from lane snapping
 
     def sensors(self) -> list[SensorSpec]:
         cam = SensorSpec(CAMERA, "rgb_front", x=1.6, y=0.0, z=1.7, pitch=-15.0, width=self.cfg.image_width,
@@ -94,7 +96,7 @@ class BFPPAgent:
         if name in ("CHANGELANELEFT", "CHANGELANERIGHT", "VOID"):
             name = "LANEFOLLOW"
         option = select_option(ents, name)
-        y_aim = 0.0 if option is None else float(np.interp(BFPPController.LOOKAHEAD, ANCHORS, option["y"]))
+        y_aim, self.snapped = reference_offset(ents, option, BFPPController.LOOKAHEAD)
         steer = self.controller.steer(y_aim)
         _, pts = obs["lidar_utility"]
         v = float(obs["speed"][1]["speed"])

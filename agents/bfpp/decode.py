@@ -7,6 +7,9 @@ import torch
 from agents.bfpp.model import N_TRAJ_OPTIONS, QUERIES, anchor_distances
 
 ANCHORS = anchor_distances().numpy()
+LANE_WIDTH = (2.5, 4.8)  # m: a lane pair narrower or wider than this is not the current lane
+PARALLEL_TOL = 0.6  # m: the pair's width may change this much between the lookahead and twice it
+SNAP_SUPPRESS_RADIUS = 25.0  # m: no lane snapping this near a detected work zone (spec sec. 3)
 BOUNDARY_TYPES = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
 
 
@@ -52,22 +55,89 @@ def to_boundaries(ents: list[dict], traj_threshold: float = 0.5) -> list[dict]:
     return out
 
 
+BRANCH_COMMANDS = ("LEFT", "RIGHT", "STRAIGHT")
+
+
+def distinct_options(ents: list[dict]) -> tuple[dict, dict] | None:
+    """The two trajectory options when they are distinct branches (more than 1.5 m apart at 30 m, both
+    confident above 0.3), else None."""
+    opts = [e for e in ents if e["type"] == "trajectory"]
+    if len(opts) != 2 or min(o["score"] for o in opts) <= 0.3:
+        return None
+    end = [float(np.interp(30.0, ANCHORS, o["y"])) for o in opts]
+    return (opts[0], opts[1]) if abs(end[0] - end[1]) > 1.5 else None
+
+
 def select_option(ents: list[dict], command: str) -> dict | None:
-    """BF++ command masking: among the two trajectory options drop the one incompatible with the route
-    command (LEFT keeps the leftmost of two distinct options, RIGHT the rightmost, STRAIGHT/LANEFOLLOW the
-    one that stays nearer the current lane), then take the highest-confidence remaining option."""
+    """BF++ command masking: the route command (left / right / straight) drops the incompatible one of two
+    distinct options (LEFT keeps the leftmost, RIGHT the rightmost, STRAIGHT the one that stays nearer the
+    current lane), then the highest-confidence remaining option is taken. LANEFOLLOW masks nothing: it is
+    not a choice between branches, and on a lane shift the correct option is the one that leaves the lane."""
     opts = [e for e in ents if e["type"] == "trajectory"]
     if not opts:
         return None
-    if len(opts) == 2:
-        end = [float(np.interp(30.0, ANCHORS, o["y"])) for o in opts]
-        distinct = abs(end[0] - end[1]) > 1.5 and min(o["score"] for o in opts) > 0.3
-        if distinct:
-            left, right = (0, 1) if end[0] < end[1] else (1, 0)
-            if command == "LEFT":
-                opts = [opts[left]]
-            elif command == "RIGHT":
-                opts = [opts[right]]
-            elif command in ("STRAIGHT", "LANEFOLLOW"):
-                opts = [opts[int(np.argmin(np.abs(end)))]]
+    pair = distinct_options(ents) if command in BRANCH_COMMANDS else None
+    if pair is not None:
+        end = [float(np.interp(30.0, ANCHORS, o["y"])) for o in pair]
+        if command == "STRAIGHT":
+            return pair[int(np.argmin(np.abs(end)))]
+        return pair[int(np.argmin(end))] if command == "LEFT" else pair[int(np.argmax(end))]
     return max(opts, key=lambda o: o["score"])
+
+
+def _at(e: dict, x: float) -> float | None:
+    """Lateral offset of entity `e` at forward distance x, or None where x is outside its predicted range or its
+    nearest anchor is not visible."""
+    lo, hi = float(min(e["range"])), float(max(e["range"]))
+    if not lo - 1e-6 <= x <= hi + 1e-6 or not bool(e["vis"][int(np.argmin(np.abs(ANCHORS - x)))]):
+        return None
+    return float(np.interp(x, ANCHORS, e["y"]))
+
+
+def lane_pair(ents: list[dict], x: float, width: tuple[float, float] = LANE_WIDTH,
+              parallel_tol: float = PARALLEL_TOL) -> list[tuple[float, float]] | None:
+    """The current lane's boundaries at forward distances x and 2x, [(left, right), (left, right)] (left y < 0,
+    right y > 0: the nearest detected lane boundary on each side), when they form a consistent adjacent pair:
+    both visible at both distances, a lane width apart, the width changing by at most `parallel_tol` m. None
+    otherwise."""
+    pair = []
+    for d in (x, 2.0 * x):
+        ys = [v for v in (_at(e, d) for e in ents if e["type"] == "lane") if v is not None]
+        left = max((v for v in ys if v < 0.0), default=None)
+        right = min((v for v in ys if v > 0.0), default=None)
+        if left is None or right is None or not width[0] <= right - left <= width[1]:
+            return None
+        pair.append((left, right))
+    (l0, r0), (l1, r1) = pair
+    return pair if abs((r1 - l1) - (r0 - l0)) <= parallel_tol else None
+
+
+def work_zone_within(ents: list[dict], radius: float) -> bool:
+    """A detected work-zone boundary (objectness above the decoding threshold) has a visible anchor within
+    `radius` m of the ego (ego-frame distance)."""
+    for e in ents:
+        if e["type"] != "workzone":
+            continue
+        lo, hi = float(min(e["range"])), float(max(e["range"]))
+        keep = e["vis"] & (ANCHORS >= lo - 1e-6) & (ANCHORS <= hi + 1e-6)
+        if keep.any() and float(np.hypot(ANCHORS[keep], e["y"][keep]).min()) <= radius:
+            return True
+    return False
+
+
+def reference_offset(ents: list[dict], option: dict | None, lookahead: float,
+                     work_zone_radius: float = SNAP_SUPPRESS_RADIUS) -> tuple[float, bool]:
+    """The controller's aim-point offset y_aim at `lookahead` and whether lane snapping set it.
+
+    Lane snapping (spec sec. 3): when the predicted left and right lane boundaries form a consistent adjacent
+    pair, the reference is their midpoint, except within `work_zone_radius` m of a detected work zone. Our
+    reading of "consistent": the pair of :func:`lane_pair`, with the selected option inside it at the lookahead
+    and at twice it (an option that leaves the lane, an exit, a fork branch or a lane change, is followed, not
+    snapped back)."""
+    if option is None:
+        return 0.0, False
+    y_opt = [float(np.interp(d, ANCHORS, option["y"])) for d in (lookahead, 2.0 * lookahead)]
+    pair = lane_pair(ents, lookahead)
+    if pair is None or not all(l < y < r for y, (l, r) in zip(y_opt, pair)) or work_zone_within(ents, work_zone_radius):
+        return y_opt[0], False
+    return 0.5 * (pair[0][0] + pair[0][1]), True
