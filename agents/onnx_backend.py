@@ -1,6 +1,6 @@
 """ONNX Runtime inference for the shipped torch models (about 1.8x faster than eager torch on one CPU thread).
 
-A model is exported once per (weights file sha256, input shapes, torch version) into the cache
+A model is exported once per (weights file sha256, model source, input shapes, torch version) into the cache
 (`$WZBENCH_CACHE`, default `~/.cache/wzbench`, sub-folder `onnx/`; written atomically, so parallel workers may
 race safely) and run with one intra-op thread. Sessions are kept per process, so a worker builds each session
 once for all its routes.
@@ -14,6 +14,7 @@ are bit-reproducible per backend, not across backends.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import os
 import sys
 import tempfile
@@ -113,6 +114,16 @@ def export(module: torch.nn.Module, example: tuple[torch.Tensor, ...], input_nam
     return path
 
 
+def source_sha256(model: torch.nn.Module) -> str:
+    """sha256 over the source files of every module class in `model`: an edit to the model code (same weights,
+    new graph) gets a new export instead of a stale cached one."""
+    files = sorted({inspect.getsourcefile(type(m)) or "" for m in model.modules()} - {""})
+    h = hashlib.sha256()
+    for f in files:
+        h.update(Path(f).read_bytes())
+    return h.hexdigest()
+
+
 def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
                example: tuple[torch.Tensor, ...], input_names: Sequence[str],
                output_names: Sequence[str]) -> OnnxModel | None:
@@ -129,7 +140,8 @@ def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
 
         shapes = "_".join("x".join(str(s) for s in t.shape) for t in example)
         stem = Path(weights).stem
-        path = cache_dir() / "onnx" / f"{stem}-{file_sha256(weights)[:16]}-{shapes}-torch{torch.__version__}.onnx"
+        path = cache_dir() / "onnx" / (f"{stem}-{file_sha256(weights)[:16]}-{source_sha256(model)[:8]}-{shapes}"
+                                       f"-torch{torch.__version__}.onnx")
         if not path.exists():
             export(OutputTuple(model, output_names), example, input_names, output_names, path)
         return OnnxModel(path, input_names)

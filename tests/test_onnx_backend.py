@@ -64,3 +64,15 @@ def test_auto_falls_back_to_torch_when_onnxruntime_is_missing(monkeypatch, capsy
     assert agent.backend == "torch" and "using eager torch" in capsys.readouterr().err
     with pytest.raises(InputError, match="ONNX Runtime unavailable"):
         BFPPCameraAgent(backend="onnx")
+
+
+def test_export_cache_key_follows_the_model_source(tmp_path):
+    """Same weights, edited model code: a new export, never the stale cached graph."""
+    from agents.onnx_backend import source_sha256
+
+    class Edited(torch.nn.Linear):  # defined in this file: its source is this test module
+        pass
+
+    plain = source_sha256(torch.nn.Sequential(torch.nn.Linear(2, 2)))
+    assert plain == source_sha256(torch.nn.Sequential(torch.nn.Linear(3, 3)))  # weights / sizes do not matter
+    assert source_sha256(torch.nn.Sequential(Edited(2, 2))) != plain

@@ -228,8 +228,13 @@ class Refiner(nn.Module):
             for f in feats[:3]:
                 s = F.grid_sample(f, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
                 samples.append(s.view(b, f.shape[1], q, n).permute(0, 2, 3, 1))
-        ctx = qctx.unsqueeze(2).expand(b, q, n, qctx.shape[-1])
-        delta = self.mlp(torch.cat(samples + [ctx], dim=-1))
+        # the first layer on [samples, query context] split in two: the context half once per query, broadcast
+        # over its anchors (the same function as the concatenated layer, without Q x 38 copies of the context)
+        first, act, last = self.mlp
+        c_s = first.in_features - qctx.shape[-1]
+        h = F.linear(torch.cat(samples, dim=-1), first.weight[:, :c_s], first.bias)
+        h = h + F.linear(qctx, first.weight[:, c_s:]).unsqueeze(2)
+        delta = last(act(h))
         return delta[..., 0], delta[..., 1]
 
 
