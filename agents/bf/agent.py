@@ -48,6 +48,7 @@ class BFAgent(BFPPAgent):
         self.backend = "torch"
         self.controller = BFPPController()
         self.tracker = None
+        self.snapped = False  # BF predicts no lane boundaries, so lane snapping never applies
 
     @torch.no_grad()
     def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
