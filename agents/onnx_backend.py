@@ -118,10 +118,7 @@ def source_sha256(model: torch.nn.Module) -> str:
     """sha256 over the source files of every module class in `model`: an edit to the model code (same weights,
     new graph) gets a new export instead of a stale cached one."""
     files = sorted({inspect.getsourcefile(type(m)) or "" for m in model.modules()} - {""})
-    h = hashlib.sha256()
-    for f in files:
-        h.update(Path(f).read_bytes())
-    return h.hexdigest()
+    return hashlib.sha256("".join(file_sha256(f) for f in files).encode()).hexdigest()
 
 
 def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,

@@ -66,7 +66,7 @@ def test_auto_falls_back_to_torch_when_onnxruntime_is_missing(monkeypatch, capsy
         BFPPCameraAgent(backend="onnx")
 
 
-def test_export_cache_key_follows_the_model_source(tmp_path):
+def test_export_cache_key_follows_the_model_source():
     """Same weights, edited model code: a new export, never the stale cached graph."""
     from agents.onnx_backend import source_sha256
 

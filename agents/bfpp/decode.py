@@ -35,16 +35,22 @@ def decode(out: dict, b: int = 0, obj_threshold: float = 0.5, vis_threshold: flo
     return ents
 
 
+def _in_range(e: dict) -> np.ndarray:
+    """Anchors inside entity `e`'s predicted forward range (bool, 38)."""
+    x0, x1 = float(min(e["range"])), float(max(e["range"]))
+    return (ANCHORS >= x0 - 1e-6) & (ANCHORS <= x1 + 1e-6)
+
+
 def to_boundaries(ents: list[dict], traj_threshold: float = 0.5) -> list[dict]:
     """Annotation-schema boundaries: cubic fit y(x) over the visible anchors inside the predicted range."""
     out = []
     for e in ents:
         if e["type"] == "trajectory" and e["score"] < traj_threshold:
             continue
-        x0, x1 = float(min(e["range"])), float(max(e["range"]))
-        keep = e["vis"] & (ANCHORS >= x0 - 1e-6) & (ANCHORS <= x1 + 1e-6)
+        in_range = _in_range(e)
+        keep = e["vis"] & in_range
         if keep.sum() < 4:
-            keep = (ANCHORS >= x0 - 1e-6) & (ANCHORS <= x1 + 1e-6)
+            keep = in_range
         if keep.sum() < 4:
             continue
         xs, ys = ANCHORS[keep], e["y"][keep]
@@ -118,8 +124,7 @@ def work_zone_within(ents: list[dict], radius: float) -> bool:
     for e in ents:
         if e["type"] != "workzone":
             continue
-        lo, hi = float(min(e["range"])), float(max(e["range"]))
-        keep = e["vis"] & (ANCHORS >= lo - 1e-6) & (ANCHORS <= hi + 1e-6)
+        keep = e["vis"] & _in_range(e)
         if keep.any() and float(np.hypot(ANCHORS[keep], e["y"][keep]).min()) <= radius:
             return True
     return False
