@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from agents.bfpp.calibrate import thresholds_of
 from agents.bfpp.decode import decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
 from agents.onnx_backend import onnx_model
@@ -43,7 +44,8 @@ class BFPPAgent:
         if not self.weights.exists():
             raise InputError(str(self.weights), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
         torch.set_num_threads(max(1, int(threads)))
-        self.model, _ = load_model(self.weights)
+        self.model, ck = load_model(self.weights)
+        self.thresholds = thresholds_of(ck)  # objectness per type (calibrated on the training split, if stored)
         self.cfg = self.model.cfg
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
@@ -82,7 +84,7 @@ class BFPPAgent:
             out = {k: torch.from_numpy(a) for k, a in zip(OUTPUTS, arrays)}
         else:
             out = self.model(image, lidar)
-        return decode(out, 0)
+        return decode(out, 0, obj_threshold=self.thresholds)
 
     def run_step(self, obs, timestamp: float) -> Control:
         _, bgra = obs["rgb_front"]

@@ -13,12 +13,17 @@ SNAP_SUPPRESS_RADIUS = 25.0  # m: no lane snapping this near a detected work zon
 BOUNDARY_TYPES = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
 
 
-def decode(out: dict, b: int = 0, obj_threshold: float = 0.5, vis_threshold: float = 0.5) -> list[dict]:
+DEFAULT_THRESHOLDS = {"lane": 0.5, "workzone": 0.5}  # objectness; a checkpoint may carry calibrated ones
+
+
+def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
+           vis_threshold: float = 0.5) -> list[dict]:
     """Entities of sample b: {"type", "query", "option", "y" (38), "vis" (38 bool), "score", "range"}.
 
     Trajectory options are always returned (both), with their confidence as `score`; boundaries only
-    above the objectness threshold.
+    above the objectness threshold (one for all types, or a {"lane": .., "workzone": ..} mapping).
     """
+    ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in DEFAULT_THRESHOLDS}
     y = out["y"][b].detach().cpu().numpy()
     vis = torch.sigmoid(out["vis"][b]).detach().cpu().numpy()
     obj = torch.sigmoid(out["obj"][b]).detach().cpu().numpy()
@@ -28,7 +33,7 @@ def decode(out: dict, b: int = 0, obj_threshold: float = 0.5, vis_threshold: flo
         n_opt = N_TRAJ_OPTIONS if qtype == "trajectory" else 1
         for k in range(n_opt):
             score = float(obj[qi, k])
-            if qtype != "trajectory" and score < obj_threshold:
+            if qtype != "trajectory" and score < ths[qtype]:
                 continue
             ents.append({"type": qtype, "query": qi, "option": k, "y": y[qi, k], "vis": vis[qi, k] >= vis_threshold,
                          "score": score, "range": rng[qi, k]})

@@ -232,8 +232,8 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
 def export_weights(ckpt: str | Path, dest: str | Path) -> None:
     """Strip the optimizer: a small file with config, weights and history for `agents/weights/`."""
     ck = torch.load(ckpt, map_location="cpu", weights_only=False)
-    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"]},
-               dest)
+    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"],
+                **{k: ck[k] for k in ("decode_thresholds", "decode_calibration") if k in ck}}, dest)
 
 
 
@@ -311,8 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     add_train_parser(sub)
     add_predict_parser(sub)
+    from agents.bfpp.calibrate import add_calibrate_parser
+
+    add_calibrate_parser(sub)
     argv = list(argv if argv is not None else sys.argv[1:])
-    args = parser.parse_args(argv if argv[:1] == ["predict"] else ["train", *argv])
+    args = parser.parse_args(argv if argv[:1] in (["predict"], ["calibrate"]) else ["train", *argv])
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -327,7 +330,10 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`."""
     from wzbench.scenarios.layout_io import atomic_write_text
 
-    model, _ = load_model(weights)
+    from agents.bfpp.calibrate import thresholds_of
+
+    model, ck = load_model(weights)
+    thresholds = thresholds_of(ck)
     cfg = model.cfg
     ds = WaveDataset(data, split, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
     names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
@@ -339,7 +345,7 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     for batch in loader:
         res = model(normalise(batch["image"]), batch.get("raster") if cfg.use_lidar else None)
         for b, name in enumerate(batch["name"]):
-            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b))}
+            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b, obj_threshold=thresholds))}
             doc["total_boundaries"] = len(doc["boundaries"])
             atomic_write_text(out / f"{name}.json", json.dumps(doc))
             n += 1

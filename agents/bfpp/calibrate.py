@@ -1,0 +1,114 @@
+"""Objectness thresholds per boundary type, chosen on the training split (never the benchmark or validation).
+
+The decoder keeps a lane or work-zone curve when its objectness is above a threshold (0.5 by default). A model
+trained for a few epochs on this CPU is under-confident on work-zone curves (their queries are matched in ~20 %
+of the frames, so objectness sits near that prior); `wzbench-train calibrate` scores F1@0.5 on a spread subset
+of the training frames over a grid of thresholds, per type (matching is within type, so the types are
+independent), and with `--write` stores the best in the weights file as `decode_thresholds`. `predict` and the
+closed-loop agent then decode with them; the agent's "detected work zone" (lane-snapping suppression) uses the
+same work-zone threshold.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from agents.bfpp.decode import ANCHORS, DEFAULT_THRESHOLDS, decode, to_boundaries
+from wzbench.errors import InputError
+from wzbench.wave.dataset import WaveDataset, collate, spread_indices
+
+GRID = tuple(round(0.1 + 0.05 * i, 2) for i in range(13))  # 0.10 .. 0.70
+F1_TAU = "0.5"
+TYPE_KEYS = {"lane": "lane_boundary", "workzone": "workzone_boundary"}
+
+
+def thresholds_of(ck: dict) -> dict[str, float]:
+    """The decoding thresholds a checkpoint carries (the defaults where it carries none)."""
+    return {**DEFAULT_THRESHOLDS, **{k: float(v) for k, v in (ck.get("decode_thresholds") or {}).items()
+                                     if k in DEFAULT_THRESHOLDS}}
+
+
+@torch.no_grad()
+def collect_outputs(model, ds: WaveDataset, batch_size: int = 16) -> tuple[list[dict], list[dict]]:
+    """Model outputs per batch (only what decoding reads) and the frames' annotations."""
+    from agents.bfpp.train import normalise
+
+    outs, annotations = [], []
+    for batch in DataLoader(ds, batch_size=batch_size, collate_fn=collate):
+        res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
+        outs.append({k: res[k] for k in ("y", "vis", "obj", "range")})
+        annotations.extend(batch["annotation"])
+    return outs, annotations
+
+
+def f1_by_threshold(outs: list[dict], annotations: list[dict], grid=GRID) -> dict[str, dict[float, float]]:
+    """{type: {threshold: F1@0.5}} for the lane and work-zone types."""
+    from wzbench.openloop.metrics import evaluate_frames
+
+    table: dict[str, dict[float, float]] = {t: {} for t in TYPE_KEYS}
+    for th in grid:
+        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th))}
+                 for out in outs for b in range(out["y"].shape[0])]
+        summary = evaluate_frames(zip(preds, annotations), anchors=ANCHORS)
+        for t, key in TYPE_KEYS.items():
+            table[t][th] = float(summary["per_type"][key][F1_TAU]["f1"] or 0.0)
+    return table
+
+
+def best_thresholds(table: dict[str, dict[float, float]]) -> dict[str, float]:
+    """Per type, the threshold of the highest F1 (the one nearest 0.5 among ties)."""
+    return {t: max(scores, key=lambda th: (scores[th], -abs(th - 0.5))) for t, scores in table.items()}
+
+
+def calibrate(weights: str | Path, data: str | Path, split: str = "train", limit: int | None = 2000,
+              write: bool = False) -> dict:
+    """Score the grid on `limit` spread frames of `split`; with `write`, store the chosen thresholds (and the
+    table) in the weights file, atomically."""
+    from agents.bfpp.train import load_model
+
+    if split in ("val", "ood"):
+        raise InputError("--split", split, "calibrate on the training split (val and ood are for reporting)")
+    model, ck = load_model(weights)
+    cfg = model.cfg
+    res = (cfg.image_width, cfg.image_height)
+    ds = WaveDataset(data, split, resolution=res, raster=cfg.use_lidar)
+    names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
+    ds = WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
+    outs, annotations = collect_outputs(model, ds)
+    table = f1_by_threshold(outs, annotations)
+    chosen = best_thresholds(table)
+    report = {"split": split, "frames": len(names), "f1_at_0.5": {t: {f"{k:g}": v for k, v in s.items()}
+                                                                   for t, s in table.items()},
+              "thresholds": chosen}
+    if write:
+        ck["decode_thresholds"] = chosen
+        ck["decode_calibration"] = report
+        tmp = Path(str(weights) + ".tmp")
+        torch.save(ck, tmp)
+        os.replace(tmp, weights)
+    return report
+
+
+def format_report(report: dict) -> str:
+    grid = list(next(iter(report["f1_at_0.5"].values())))
+    lines = [f"F1@0.5 on {report['frames']} {report['split']} frames by objectness threshold",
+             "type      " + " ".join(f"{g:>5}" for g in grid)]
+    for t, scores in report["f1_at_0.5"].items():
+        lines.append(f"{t:<9} " + " ".join(f"{scores[g]:5.3f}" for g in grid))
+    lines.append("chosen: " + ", ".join(f"{t} {v:g}" for t, v in report["thresholds"].items()))
+    return "\n".join(lines)
+
+
+def add_calibrate_parser(subparsers) -> None:
+    p = subparsers.add_parser("calibrate", help="choose BF++ objectness thresholds per type on the training split")
+    p.add_argument("--weights", required=True, help="checkpoint or shipped weights file")
+    p.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
+    p.add_argument("--split", default="train", help="train (default); val and ood are refused")
+    p.add_argument("--limit", type=int, default=2000, help="an evenly spread subset of N frames")
+    p.add_argument("--write", action="store_true", help="store the chosen thresholds in the weights file")
+    p.set_defaults(func=lambda a: print(format_report(calibrate(a.weights, a.data, a.split, a.limit, a.write)))
+                   or 0)

@@ -1,0 +1,73 @@
+"""BF++ objectness calibration: per-type F1 over the threshold grid, the chosen thresholds, storage in the
+weights file and their use by decoding."""
+from __future__ import annotations
+
+import pytest
+import torch
+
+from agents.bfpp.calibrate import best_thresholds, calibrate, f1_by_threshold, thresholds_of
+from agents.bfpp.decode import decode
+from agents.bfpp.loss import TYPE_QUERIES
+from agents.bfpp.model import BFPP, make_config
+from agents.bfpp.train import main
+from wave_fixtures import write_tiny_dataset
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+LANE_Q, WZ_Q = TYPE_QUERIES["lane"][0], TYPE_QUERIES["workzone"][0]
+
+
+def _annotation(lane_y: float) -> dict:
+    return {"image_name": "x.png", "metadata": {"frame_id": 0, "workzone_scenario_number": "s", "Time": "day",
+                                                 "Rain": "no_rain", "Work_zone_object": "drum"},
+            "boundaries": [{"coefficients": [0, 0, 0, lane_y], "y_range": [1.5, 30.0],
+                            "boundary_type": "lane_boundary"}], "total_boundaries": 1}
+
+
+def _out(lane_y: float, lane_obj: float, wz_obj: float) -> dict:
+    """One frame: a lane curve at lane_y (objectness lane_obj), a work-zone curve at 5 m (wz_obj), nothing else."""
+    out = {"y": torch.zeros(1, 17, 2, 38), "vis": torch.full((1, 17, 2, 38), 5.0), "obj": torch.full((1, 17, 2), -9.0),
+           "range": torch.tensor([1.5, 30.0]).expand(1, 17, 2, 2).clone()}
+    out["y"][0, LANE_Q, 0] = lane_y
+    out["y"][0, WZ_Q, 0] = 5.0
+    out["obj"][0, LANE_Q, 0] = torch.logit(torch.tensor(lane_obj))
+    out["obj"][0, WZ_Q, 0] = torch.logit(torch.tensor(wz_obj))
+    return out
+
+
+def test_per_type_thresholds_in_decoding():
+    ents = decode(_out(1.75, 0.35, 0.6), obj_threshold={"lane": 0.3, "workzone": 0.7})
+    assert sorted(e["type"] for e in ents) == ["lane", "trajectory", "trajectory"]
+    ents = decode(_out(1.75, 0.35, 0.6), obj_threshold=0.5)  # one threshold for both: only the work zone
+    assert sorted(e["type"] for e in ents) == ["trajectory", "trajectory", "workzone"]
+
+
+def test_f1_by_threshold_finds_the_under_confident_lane():
+    # the lane is exact but only 0.36 confident; the work-zone curve is a false positive (no work zone annotated)
+    table = f1_by_threshold([_out(1.75, 0.36, 0.6)], [_annotation(1.75)], grid=(0.2, 0.3, 0.35, 0.4, 0.5, 0.7))
+    assert table["lane"] == {0.2: 1.0, 0.3: 1.0, 0.35: 1.0, 0.4: 0.0, 0.5: 0.0, 0.7: 0.0}
+    # a false positive until the threshold passes it (no annotation and no prediction scores F1 1)
+    assert table["workzone"] == {0.2: 0.0, 0.3: 0.0, 0.35: 0.0, 0.4: 0.0, 0.5: 0.0, 0.7: 1.0}
+    assert best_thresholds(table) == {"lane": 0.35, "workzone": 0.7}
+    # ties go to the threshold nearest 0.5 (the untrained default)
+    assert best_thresholds({"lane": {0.3: 0.8, 0.45: 0.8, 0.7: 0.8}}) == {"lane": 0.45}
+
+
+def test_thresholds_of_a_checkpoint():
+    assert thresholds_of({}) == {"lane": 0.5, "workzone": 0.5}
+    assert thresholds_of({"decode_thresholds": {"workzone": 0.25, "other": 1}}) == {"lane": 0.5, "workzone": 0.25}
+
+
+def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_path, capsys):
+    data = write_tiny_dataset(tmp_path / "data", [_annotation(1.75 * (i % 2 * 2 - 1)) for i in range(6)],
+                              (192, 108), n_train=4)
+    model = BFPP(make_config("tiny"))
+    weights = tmp_path / "w.pt"
+    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "epoch": 0, "history": []}, weights)
+    report = calibrate(weights, data, "train", limit=None, write=True)
+    assert report["frames"] == 4 and set(report["thresholds"]) == {"lane", "workzone"}
+    ck = torch.load(weights, weights_only=False)
+    assert thresholds_of(ck) == report["thresholds"] and ck["decode_calibration"]["split"] == "train"
+    assert set(ck["model"]) == set(model.state_dict())  # the weights themselves are kept
+    assert main(["calibrate", "--weights", str(weights), "--data", str(data), "--split", "val"]) == 2
+    assert "calibrate on the training split" in capsys.readouterr().err
+    assert main(["calibrate", "--weights", str(tmp_path / "none.pt"), "--data", str(data)]) == 2
