@@ -20,17 +20,22 @@ def _annotation(lane_y: float) -> dict:
     return {"image_name": "x.png", "metadata": {"frame_id": 0, "workzone_scenario_number": "s", "Time": "day",
                                                  "Rain": "no_rain", "Work_zone_object": "drum"},
             "boundaries": [{"coefficients": [0, 0, 0, lane_y], "y_range": [1.5, 30.0],
-                            "boundary_type": "lane_boundary"}], "total_boundaries": 1}
+                            "boundary_type": "lane_boundary"},
+                           {"coefficients": [0, 0, 0, 0.0], "y_range": [1.5, 30.0],
+                            "boundary_type": "driving_center_line"}], "total_boundaries": 2}
 
 
 def _out(lane_y: float, lane_obj: float, wz_obj: float) -> dict:
-    """One frame: a lane curve at lane_y (objectness lane_obj), a work-zone curve at 5 m (wz_obj), nothing else."""
+    """One frame: a lane curve at lane_y (objectness lane_obj), a work-zone curve at 5 m (wz_obj), trajectory
+    options at 0 m (confidence 0.8) and 3 m (0.32)."""
     out = {"y": torch.zeros(1, 17, 2, 38), "vis": torch.full((1, 17, 2, 38), 5.0), "obj": torch.full((1, 17, 2), -9.0),
            "range": torch.tensor([1.5, 30.0]).expand(1, 17, 2, 2).clone()}
     out["y"][0, LANE_Q, 0] = lane_y
     out["y"][0, WZ_Q, 0] = 5.0
     out["obj"][0, LANE_Q, 0] = torch.logit(torch.tensor(lane_obj))
     out["obj"][0, WZ_Q, 0] = torch.logit(torch.tensor(wz_obj))
+    out["y"][0, 0, 1] = 3.0
+    out["obj"][0, 0] = torch.logit(torch.tensor([0.8, 0.32]))
     return out
 
 
@@ -47,14 +52,17 @@ def test_f1_by_threshold_finds_the_under_confident_lane():
     assert table["lane"] == {0.2: 1.0, 0.3: 1.0, 0.35: 1.0, 0.4: 0.0, 0.5: 0.0, 0.7: 0.0}
     # a false positive until the threshold passes it (no annotation and no prediction scores F1 1)
     assert table["workzone"] == {0.2: 0.0, 0.3: 0.0, 0.35: 0.0, 0.4: 0.0, 0.5: 0.0, 0.7: 1.0}
-    assert best_thresholds(table) == {"lane": 0.35, "workzone": 0.7}
+    # the wrong trajectory option (0.32 confident) is a false positive until the threshold passes it
+    assert table["trajectory"] == pytest.approx({0.2: 2 / 3, 0.3: 2 / 3, 0.35: 1.0, 0.4: 1.0, 0.5: 1.0, 0.7: 1.0})
+    assert best_thresholds(table) == {"lane": 0.35, "workzone": 0.7, "trajectory": 0.5}
     # ties go to the threshold nearest 0.5 (the untrained default)
     assert best_thresholds({"lane": {0.3: 0.8, 0.45: 0.8, 0.7: 0.8}}) == {"lane": 0.45}
 
 
 def test_thresholds_of_a_checkpoint():
-    assert thresholds_of({}) == {"lane": 0.5, "workzone": 0.5}
-    assert thresholds_of({"decode_thresholds": {"workzone": 0.25, "other": 1}}) == {"lane": 0.5, "workzone": 0.25}
+    assert thresholds_of({}) == {"lane": 0.5, "workzone": 0.5, "trajectory": 0.5}
+    assert thresholds_of({"decode_thresholds": {"workzone": 0.25, "other": 1}}) == {"lane": 0.5, "workzone": 0.25,
+                                                                                  "trajectory": 0.5}
 
 
 def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_path, capsys):
@@ -64,7 +72,7 @@ def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_pa
     weights = tmp_path / "w.pt"
     torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "epoch": 0, "history": []}, weights)
     report = calibrate(weights, data, "train", limit=None, write=True)
-    assert report["frames"] == 4 and set(report["thresholds"]) == {"lane", "workzone"}
+    assert report["frames"] == 4 and set(report["thresholds"]) == {"lane", "workzone", "trajectory"}
     ck = torch.load(weights, weights_only=False)
     assert thresholds_of(ck) == report["thresholds"] and ck["decode_calibration"]["split"] == "train"
     assert set(ck["model"]) == set(model.state_dict())  # the weights themselves are kept

@@ -1,12 +1,14 @@
-"""Objectness thresholds per boundary type, chosen on the training split (never the benchmark or validation).
+"""Decoding thresholds per entity type, chosen on the training split (never the benchmark or validation).
 
-The decoder keeps a lane or work-zone curve when its objectness is above a threshold (0.5 by default). A model
+The decoder keeps a lane or work-zone curve when its objectness is above a threshold, and outputs a trajectory
+option as a curve when its confidence is (0.5 by default). A model
 trained for a few epochs on this CPU is under-confident on work-zone curves (their queries are matched in ~20 %
 of the frames, so objectness sits near that prior); `wzbench-train calibrate` scores F1@0.5 on a spread subset
 of the training frames over a grid of thresholds, per type (matching is within type, so the types are
 independent), and with `--write` stores the best in the weights file as `decode_thresholds`. `predict` and the
 closed-loop agent then decode with them; the agent's "detected work zone" (lane-snapping suppression) uses the
-same work-zone threshold.
+same work-zone threshold. (The agent's option choice reads both options' confidences, not the trajectory
+threshold, which only decides which options the open-loop output lists.)
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
 GRID = tuple(round(0.1 + 0.05 * i, 2) for i in range(13))  # 0.10 .. 0.70
 F1_TAU = "0.5"
-TYPE_KEYS = {"lane": "lane_boundary", "workzone": "workzone_boundary"}
+TYPE_KEYS = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
 
 
 def thresholds_of(ck: dict) -> dict[str, float]:
@@ -46,12 +48,13 @@ def collect_outputs(model, ds: WaveDataset, batch_size: int = 16) -> tuple[list[
 
 
 def f1_by_threshold(outs: list[dict], annotations: list[dict], grid=GRID) -> dict[str, dict[float, float]]:
-    """{type: {threshold: F1@0.5}} for the lane and work-zone types."""
+    """{type: {threshold: F1@0.5}} per type (objectness for lane and work-zone curves, option confidence for
+    the trajectory)."""
     from wzbench.openloop.metrics import evaluate_frames
 
     table: dict[str, dict[float, float]] = {t: {} for t in TYPE_KEYS}
     for th in grid:
-        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th))}
+        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th), traj_threshold=th)}
                  for out in outs for b in range(out["y"].shape[0])]
         summary = evaluate_frames(zip(preds, annotations), anchors=ANCHORS)
         for t, key in TYPE_KEYS.items():
@@ -104,7 +107,7 @@ def format_report(report: dict) -> str:
 
 
 def add_calibrate_parser(subparsers) -> None:
-    p = subparsers.add_parser("calibrate", help="choose BF++ objectness thresholds per type on the training split")
+    p = subparsers.add_parser("calibrate", help="choose BF++ decoding thresholds per type on the training split")
     p.add_argument("--weights", required=True, help="checkpoint or shipped weights file")
     p.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
     p.add_argument("--split", default="train", help="train (default); val and ood are refused")

@@ -13,7 +13,9 @@ SNAP_SUPPRESS_RADIUS = 25.0  # m: no lane snapping this near a detected work zon
 BOUNDARY_TYPES = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
 
 
-DEFAULT_THRESHOLDS = {"lane": 0.5, "workzone": 0.5}  # objectness; a checkpoint may carry calibrated ones
+# objectness (lane, work zone) and option confidence (trajectory: which options are output as curves);
+# a checkpoint may carry calibrated ones (agents/bfpp/calibrate.py)
+DEFAULT_THRESHOLDS = {"lane": 0.5, "workzone": 0.5, "trajectory": 0.5}
 
 
 def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
@@ -23,7 +25,7 @@ def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
     Trajectory options are always returned (both), with their confidence as `score`; boundaries only
     above the objectness threshold (one for all types, or a {"lane": .., "workzone": ..} mapping).
     """
-    ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in DEFAULT_THRESHOLDS}
+    ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in ("lane", "workzone")}
     y = out["y"][b].detach().cpu().numpy()
     vis = torch.sigmoid(out["vis"][b]).detach().cpu().numpy()
     obj = torch.sigmoid(out["obj"][b]).detach().cpu().numpy()

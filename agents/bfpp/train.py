@@ -345,7 +345,8 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     for batch in loader:
         res = model(normalise(batch["image"]), batch.get("raster") if cfg.use_lidar else None)
         for b, name in enumerate(batch["name"]):
-            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b, obj_threshold=thresholds))}
+            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b, obj_threshold=thresholds),
+                                                                    traj_threshold=thresholds["trajectory"])}
             doc["total_boundaries"] = len(doc["boundaries"])
             atomic_write_text(out / f"{name}.json", json.dumps(doc))
             n += 1
