@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from agents.expert import ExpertAgent
+from wzbench.agent import provenance_of
 from wzbench.runner.results import CSV_COLUMNS, without_wall_clock
 from wzbench.runner.run import RunOptions, derive_seed, run_benchmark
 
@@ -144,3 +146,33 @@ def test_resume_with_a_narrower_schedule_is_refused_and_keeps_the_file(tmp_path)
     with pytest.raises(InputError, match="RouteScenario_1_rep0 is not scheduled"):
         run(tmp_path, route_ids="0", resume=True)
     assert (tmp_path / "results.json").read_bytes() == before
+
+
+class ExpertWithProvenance(ExpertAgent):
+    """Says which weights it ran with (the learned agents do: weights file and sha256)."""
+
+    def setup(self, plan, config):
+        super().setup(plan, config)
+        self.provenance = {"weights": "w.pt", "weights_sha256": "ab" * 32, "route": config["route_id"]}
+
+
+def test_agent_provenance_is_kept_in_each_record(tmp_path):
+    run(tmp_path, agent=f"{Path(__file__).resolve()}:ExpertWithProvenance", route_ids="0-1", tick_cap=40)
+    recs = load(tmp_path)["_checkpoint"]["records"]
+    assert [r["agent_provenance"] for r in recs] == [
+        {"weights": "w.pt", "weights_sha256": "ab" * 32, "route": i} for i in (0, 1)]
+    run(tmp_path / "plain", route_ids="0", tick_cap=40)  # an agent without it records nothing
+    assert "agent_provenance" not in load(tmp_path / "plain")["_checkpoint"]["records"][0]
+
+
+def test_provenance_of_takes_json_objects_only():
+    class A:
+        provenance = None
+
+    a = A()
+    assert provenance_of(a) is None
+    a.provenance = lambda: {"k": [1, 2.5, "x"]}
+    assert provenance_of(a) == {"k": [1, 2.5, "x"]}
+    for bad in ("text", {"k": object()}, {"k": "x" * 5000}, lambda: 1 / 0):
+        a.provenance = bad
+        assert provenance_of(a) is None

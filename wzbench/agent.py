@@ -131,6 +131,27 @@ def track_of(agent) -> str:
     return getattr(agent, "track", SENSORS)
 
 
+def provenance_of(agent) -> dict | None:
+    """What the agent says it ran with (e.g. {"weights": .., "weights_sha256": ..}), read after setup() and kept
+    in every route record as `agent_provenance`: a JSON object of at most 4 kB, else nothing is recorded (an
+    optional attribute never fails a route)."""
+    import json
+
+    prov = getattr(agent, "provenance", None)
+    if callable(prov):
+        try:
+            prov = prov()
+        except Exception:  # noqa: BLE001 - optional metadata
+            return None
+    if not isinstance(prov, dict):
+        return None
+    try:
+        text = json.dumps(prov, sort_keys=True)
+    except (TypeError, ValueError):
+        return None
+    return json.loads(text) if len(text) <= 4096 else None
+
+
 # -------------------------------------------------------------------------------------------- observation
 class Observation(Mapping):
     """Sensor id -> (frame, data), plus the tick's `frame` and `timestamp` (s)."""

@@ -18,7 +18,7 @@ import torch
 from agents.bfpp.calibrate import thresholds_of
 from agents.bfpp.decode import decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
-from agents.onnx_backend import onnx_model
+from agents.onnx_backend import file_sha256, onnx_model
 from agents.control import BFPPController
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
                            SensorSpec, gnss_to_xy, yaw_from_compass)
@@ -52,6 +52,9 @@ class BFPPAgent:
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
                                OUTPUTS)
         self.backend = "onnx" if self.onnx is not None else "torch"
+        # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
+        self.provenance = {"weights": self.weights.name, "weights_sha256": file_sha256(self.weights),
+                           "backend": self.backend, "decode_thresholds": dict(self.thresholds)}
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping

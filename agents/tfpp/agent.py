@@ -67,6 +67,12 @@ class TFPPAgent:
         self.tracker = RouteTracker(plan)
         self.controller = TFPPController()
 
+    @property
+    def provenance(self) -> dict:
+        """Recorded in each route's record (wzbench.agent.provenance_of): which weights drove it."""
+        return {"weights": self.weights.name, "weights_sha256": file_sha256(self.weights),
+                "backend": "onnx" if self.onnx is not None else "torch"}
+
     def _build_backend(self) -> None:
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w), torch.from_numpy(bev_grid(np.zeros((0, 4), np.float32)))[None],

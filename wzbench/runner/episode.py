@@ -18,7 +18,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from wzbench.agent import (AgentSpec, SensorError, make_route_plan, track_of, validate_sensors)
+from wzbench.agent import (AgentSpec, SensorError, make_route_plan, provenance_of, track_of, validate_sensors)
 from wzbench.control import Control
 from wzbench.errors import AgentFault
 from wzbench.runner import criteria as C
@@ -181,13 +181,14 @@ def _extras(task: RouteTask, work_zone: dict, traj_hash: str | None, outside_pct
 
 
 def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict, dict]:
-    """Run one route; returns (record, info) where info = {"sensors": [types], "track": str}."""
+    """Run one route; returns (record, info) where info = {"sensors": [types], "track": str, "provenance": dict
+    or None (the agent's, after set-up)}."""
     from wzbench import sim
     from wzbench.scenarios.layout_io import load_layout
 
     hb = heartbeat or Heartbeat()
     wall0 = time.perf_counter()
-    info: dict = {"sensors": [], "track": None}
+    info: dict = {"sensors": [], "track": None, "provenance": None}
     hb.phase(PHASE_SIM)
     try:
         layout = load_layout(task.layout_path)
@@ -231,6 +232,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 if not (math.isfinite(hz) and 0 < hz <= TICK_HZ):
                     raise ValueError(f"decision_hz must be in (0, {TICK_HZ:g}], got {hz!r}")
                 every = max(1, int(round(TICK_HZ / hz)))
+                info["provenance"] = provenance_of(agent)
         except AgentTimeout:
             reason, fault = C.AGENT_SETUP, f"set-up took longer than {task.setup_timeout:g} s"
         except (Exception, SystemExit) as exc:  # an agent calling sys.exit() is still only the agent's fault

@@ -78,8 +78,11 @@ class ResultsStore:
     def ordered(self) -> list[dict]:
         return [self.records[s["route_id"]] for s in self.schedule if s["route_id"] in self.records]
 
-    def add(self, record: dict, sensors: list[str] | None = None, track: str | None = None) -> None:
+    def add(self, record: dict, sensors: list[str] | None = None, track: str | None = None,
+            provenance: dict | None = None) -> None:
         record["index"] = self.order[record["route_id"]]
+        if provenance:
+            record["agent_provenance"] = provenance
         self.records[record["route_id"]] = record
         if sensors and not self.sensors:
             self.sensors = list(sensors)

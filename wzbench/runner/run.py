@@ -182,7 +182,7 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
             progress.line(f"{task.key:<26} {record['status']} ({record.get('fault', '')}); "
                           f"re-running with the same seed ({task.attempt + 1}/{MAX_RERUNS + 1})")
             return dataclasses.replace(task, attempt=task.attempt + 1)
-        store.add(record, info.get("sensors"), info.get("track"))
+        store.add(record, info.get("sensors"), info.get("track"), info.get("provenance"))
         progress.step()
         sc = record["scores"]
         progress.line(f"{task.key:<26} {record['status']:<40} DS {sc['score_composed']:6.2f}  "
