@@ -82,7 +82,7 @@ def test_lower_decision_rate_holds_the_control_between_calls():
     assert rec["status"] == "Failed - TickRuntime" and rec["ticks"] == 20
     assert [f for f, _ in HalfRate.calls] == list(range(0, 20, 2))
     assert [t for _, t in HalfRate.calls] == pytest.approx([0.1 * k for k in range(10)])
-    assert info == {"sensors": [SPEEDOMETER], "track": "SENSORS"}
+    assert info == {"sensors": [SPEEDOMETER], "track": "SENSORS", "provenance": None}
     assert rec["track"] == "SENSORS" and rec["meta"]["duration_game"] == 1.0
 
 
