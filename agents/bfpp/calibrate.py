@@ -73,8 +73,9 @@ def calibrate(weights: str | Path, data: str | Path, split: str = "train", limit
     table) in the weights file, atomically."""
     from agents.bfpp.train import load_model
 
-    if split in ("val", "ood"):
-        raise InputError("--split", split, "calibrate on the training split (val and ood are for reporting)")
+    if split != "train":
+        raise InputError("--split", str(split), "calibrate on the training split: train (val and ood are for "
+                                                "reporting)")
     model, ck = load_model(weights)
     cfg = model.cfg
     res = (cfg.image_width, cfg.image_height)
@@ -110,7 +111,7 @@ def add_calibrate_parser(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="choose BF++ decoding thresholds per type on the training split")
     p.add_argument("--weights", required=True, help="checkpoint or shipped weights file")
     p.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
-    p.add_argument("--split", default="train", help="train (default); val and ood are refused")
+    p.add_argument("--split", default="train", help="train (the only split allowed: val and ood are for reporting)")
     p.add_argument("--limit", type=int, default=2000, help="an evenly spread subset of N frames")
     p.add_argument("--write", action="store_true", help="store the chosen thresholds in the weights file")
     p.set_defaults(func=lambda a: print(format_report(calibrate(a.weights, a.data, a.split, a.limit, a.write)))
