@@ -52,6 +52,11 @@ def file_sha256(path: str | Path) -> str:
     return _SHA256[key]
 
 
+def weights_provenance(weights: Path, backend: str, **extra) -> dict:
+    """An agent's `provenance` (wzbench.agent.provenance_of): weights file name, its sha256, the backend."""
+    return {"weights": Path(weights).name, "weights_sha256": file_sha256(weights), "backend": backend, **extra}
+
+
 def resolve_backend(backend: str | None) -> str:
     name = (backend or os.environ.get("WZBENCH_BACKEND") or "auto").strip().lower()
     if name not in BACKENDS:

@@ -35,7 +35,7 @@ def latency_ms(model: BFPP, repeats: int) -> float:
 
 def onnx_latency_ms(model: BFPP, repeats: int) -> float:
     """The same forward exported to ONNX and run on ONNX Runtime with one thread."""
-    from agents.bfpp.agent import OUTPUTS
+    from agents.bfpp.decode import DECODED_OUTPUTS as OUTPUTS
     from agents.onnx_backend import OnnxModel, OutputTuple, export
 
     cfg = model.cfg

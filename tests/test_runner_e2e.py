@@ -176,3 +176,21 @@ def test_provenance_of_takes_json_objects_only():
     for bad in ("text", {"k": object()}, {"k": "x" * 5000}, lambda: 1 / 0):
         a.provenance = bad
         assert provenance_of(a) is None
+
+    class RaisingProperty:
+        @property
+        def provenance(self):
+            raise NameError("a bug in the agent's metadata")
+
+    assert provenance_of(RaisingProperty()) is None
+
+
+@pytest.mark.parametrize("name", ["bfpp_cam", "tfpp_style", "bf_distinct"])
+def test_learned_agents_report_their_shipped_weights(name):
+    from agents.onnx_backend import file_sha256
+    from wzbench.agent import resolve_agent
+
+    agent = resolve_agent(name).load_class()(backend="torch")
+    prov = provenance_of(agent)
+    assert prov["weights_sha256"] == file_sha256(agent.weights) and prov["weights"] == agent.weights.name
+    assert prov["backend"] == "torch"

@@ -137,12 +137,12 @@ def provenance_of(agent) -> dict | None:
     optional attribute never fails a route)."""
     import json
 
-    prov = getattr(agent, "provenance", None)
-    if callable(prov):
-        try:
+    try:
+        prov = getattr(agent, "provenance", None)  # a property may compute it
+        if callable(prov):
             prov = prov()
-        except Exception:  # noqa: BLE001 - optional metadata
-            return None
+    except Exception:  # noqa: BLE001 - optional metadata never fails a route
+        return None
     if not isinstance(prov, dict):
         return None
     try:

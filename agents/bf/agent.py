@@ -18,7 +18,7 @@ import torch
 from agents.bf.decode import decode, trajectory_entities
 from agents.bf.train import load_model
 from agents.bfpp.agent import BFPPAgent
-from agents.onnx_backend import file_sha256
+from agents.onnx_backend import weights_provenance
 from agents.bfpp.train import normalise
 from agents.control import BFPPController
 from wzbench.errors import InputError
@@ -47,8 +47,7 @@ class BFAgent(BFPPAgent):
         # (one thread, under load: integrated 14.0 vs 13.8 ms eager, distinct 13.1 vs 14.3 ms), so BF keeps one
         # backend
         self.backend = "torch"
-        self.provenance = {"weights": self.weights.name, "weights_sha256": file_sha256(self.weights),
-                           "backend": self.backend}
+        self.provenance = weights_provenance(self.weights, self.backend)
         self.controller = BFPPController()
         self.tracker = None
         self.snapped = False  # BF predicts no lane boundaries, so lane snapping never applies

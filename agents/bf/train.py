@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from torch.utils.data import DataLoader, Subset
 from agents.bf.decode import decode as bf_decode
 from agents.bf.loss import LAMBDA_TRAJ, bf_loss, targets_from_annotation
 from agents.bf.model import BF, BFConfig, make_config, parameter_count
-from agents.bfpp.train import IMAGE_NOISE, normalise
+from agents.bfpp.train import IMAGE_NOISE, atomic_save, normalise
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
@@ -97,10 +96,8 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[BF, dict]:
 
 
 def save_checkpoint(path: Path, model, opt, epoch: int, step: int, history: list, extra: dict) -> None:
-    tmp = path.with_suffix(".tmp")
-    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "epoch": epoch, "step": step, "history": history, **extra}, tmp)
-    os.replace(tmp, path)
+    atomic_save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                 "epoch": epoch, "step": step, "history": history, **extra}, path)
 
 
 def make_optimizer(model, lr: float, backbone_lr_mult: float):

@@ -16,9 +16,9 @@ import numpy as np
 import torch
 
 from agents.bfpp.calibrate import thresholds_of
-from agents.bfpp.decode import decode, reference_offset, select_option
+from agents.bfpp.decode import DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
-from agents.onnx_backend import file_sha256, onnx_model
+from agents.onnx_backend import onnx_model, weights_provenance
 from agents.control import BFPPController
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
                            SensorSpec, gnss_to_xy, yaw_from_compass)
@@ -26,7 +26,6 @@ from wzbench.control import Control
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
-OUTPUTS = ("y", "vis", "obj", "range")  # the model outputs decoding reads (the ONNX graph's outputs)
 DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_lidar_tiny.pt"}
 
 
@@ -50,11 +49,10 @@ class BFPPAgent:
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
-                               OUTPUTS)
+                               DECODED_OUTPUTS)
         self.backend = "onnx" if self.onnx is not None else "torch"
         # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
-        self.provenance = {"weights": self.weights.name, "weights_sha256": file_sha256(self.weights),
-                           "backend": self.backend, "decode_thresholds": dict(self.thresholds)}
+        self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds))
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping
@@ -84,7 +82,7 @@ class BFPPAgent:
         image = normalise(rgb)[None]
         if self.onnx is not None and (lidar is not None or not self.cfg.use_lidar):  # the graph needs its inputs
             arrays = self.onnx(image.numpy(), *([lidar.numpy()] if lidar is not None else []))
-            out = {k: torch.from_numpy(a) for k, a in zip(OUTPUTS, arrays)}
+            out = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}
         else:
             out = self.model(image, lidar)
         return decode(out, 0, obj_threshold=self.thresholds)

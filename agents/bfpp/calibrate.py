@@ -12,16 +12,14 @@ threshold, which only decides which options the open-loop output lists.)
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import numpy as np
 import torch
 from torch.utils.data import DataLoader
 
-from agents.bfpp.decode import ANCHORS, DEFAULT_THRESHOLDS, decode, to_boundaries
+from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, DEFAULT_THRESHOLDS, decode, to_boundaries
 from wzbench.errors import InputError
-from wzbench.wave.dataset import WaveDataset, collate, spread_indices
+from wzbench.wave.dataset import WaveDataset, collate
 
 GRID = tuple(round(0.1 + 0.05 * i, 2) for i in range(13))  # 0.10 .. 0.70
 F1_TAU = "0.5"
@@ -42,7 +40,7 @@ def collect_outputs(model, ds: WaveDataset, batch_size: int = 16) -> tuple[list[
     outs, annotations = [], []
     for batch in DataLoader(ds, batch_size=batch_size, collate_fn=collate):
         res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        outs.append({k: res[k] for k in ("y", "vis", "obj", "range")})
+        outs.append({k: res[k] for k in DECODED_OUTPUTS})
         annotations.extend(batch["annotation"])
     return outs, annotations
 
@@ -71,29 +69,23 @@ def calibrate(weights: str | Path, data: str | Path, split: str = "train", limit
               write: bool = False) -> dict:
     """Score the grid on `limit` spread frames of `split`; with `write`, store the chosen thresholds (and the
     table) in the weights file, atomically."""
-    from agents.bfpp.train import load_model
+    from agents.bfpp.train import atomic_save, load_model, spread_dataset
 
     if split != "train":
         raise InputError("--split", str(split), "calibrate on the training split: train (val and ood are for "
                                                 "reporting)")
     model, ck = load_model(weights)
-    cfg = model.cfg
-    res = (cfg.image_width, cfg.image_height)
-    ds = WaveDataset(data, split, resolution=res, raster=cfg.use_lidar)
-    names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
-    ds = WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
+    ds = spread_dataset(data, split, limit, model.cfg)
     outs, annotations = collect_outputs(model, ds)
     table = f1_by_threshold(outs, annotations)
     chosen = best_thresholds(table)
-    report = {"split": split, "frames": len(names), "f1_at_0.5": {t: {f"{k:g}": v for k, v in s.items()}
+    report = {"split": split, "frames": len(ds), "f1_at_0.5": {t: {f"{k:g}": v for k, v in s.items()}
                                                                    for t, s in table.items()},
               "thresholds": chosen}
     if write:
         ck["decode_thresholds"] = chosen
         ck["decode_calibration"] = report
-        tmp = Path(str(weights) + ".tmp")
-        torch.save(ck, tmp)
-        os.replace(tmp, weights)
+        atomic_save(ck, weights)
     return report
 
 

@@ -16,6 +16,7 @@ BOUNDARY_TYPES = {"lane": "lane_boundary", "workzone": "workzone_boundary", "tra
 # objectness (lane, work zone) and option confidence (trajectory: which options are output as curves);
 # a checkpoint may carry calibrated ones (agents/bfpp/calibrate.py)
 DEFAULT_THRESHOLDS = {"lane": 0.5, "workzone": 0.5, "trajectory": 0.5}
+DECODED_OUTPUTS = ("y", "vis", "obj", "range")  # the model outputs decode() reads (also the ONNX graph's)
 
 
 def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,

@@ -53,12 +53,18 @@ def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
+def atomic_save(obj: dict, path: str | Path) -> None:
+    """torch.save through a temporary file beside `path`: a reader never sees a half-written checkpoint."""
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
 def save_checkpoint(path: Path, model: BFPP, opt, epoch: int, step: int, history: list, extra: dict) -> None:
     """Atomic checkpoint: `epoch` is the last completed epoch; `extra` may hold a mid-epoch `partial` state."""
-    tmp = path.with_suffix(".tmp")
-    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "epoch": epoch, "step": step, "history": history, "rng": torch.get_rng_state(), **extra}, tmp)
-    os.replace(tmp, path)
+    atomic_save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                 "epoch": epoch, "step": step, "history": history, "rng": torch.get_rng_state(), **extra}, path)
 
 
 def load_model(path: str | Path, map_location="cpu") -> tuple[BFPP, dict]:
@@ -238,6 +244,14 @@ def export_weights(ckpt: str | Path, dest: str | Path) -> None:
 
 
 
+def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: BFPPConfig) -> WaveDataset:
+    """`limit` evenly spread frames of `split` (all frames when split is None) at the model's resolution."""
+    res = (cfg.image_width, cfg.image_height)
+    ds = WaveDataset(data, split, resolution=res, raster=cfg.use_lidar)
+    names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
+    return WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
+
+
 def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
     """Train / val splits; `limit` keeps an evenly spread subset of that many training frames."""
     res = (cfg.image_width, cfg.image_height)
@@ -334,10 +348,7 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
 
     model, ck = load_model(weights)
     thresholds = thresholds_of(ck)
-    cfg = model.cfg
-    ds = WaveDataset(data, split, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
-    names = [ds.names[i] for i in spread_indices(len(ds.names), limit)]
-    ds = WaveDataset(data, resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar, names=names)
+    ds = spread_dataset(data, split, limit, model.cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     loader = DataLoader(ds, batch_size=16, collate_fn=collate)

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from agents.bfpp.train import normalise
-from agents.onnx_backend import onnx_model
+from agents.onnx_backend import onnx_model, weights_provenance
 from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController
 from agents.tfpp.data import command_index
@@ -70,8 +70,7 @@ class TFPPAgent:
     @property
     def provenance(self) -> dict:
         """Recorded in each route's record (wzbench.agent.provenance_of): which weights drove it."""
-        return {"weights": self.weights.name, "weights_sha256": file_sha256(self.weights),
-                "backend": "onnx" if self.onnx is not None else "torch"}
+        return weights_provenance(self.weights, "onnx" if self.onnx is not None else "torch")
 
     def _build_backend(self) -> None:
         h, w = self.cfg.image_height, self.cfg.image_width

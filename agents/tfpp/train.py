@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -17,17 +16,15 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from agents.bfpp.train import IMAGE_NOISE, export_weights, normalise  # noqa: F401 (export_weights re-exported)
+from agents.bfpp.train import IMAGE_NOISE, atomic_save, export_weights, normalise  # noqa: F401 (export_weights re-exported)
 from agents.tfpp.data import TFPPDataset, collate_tfpp
 from agents.tfpp.model import TFPP, TFPPConfig, parameter_count, tfpp_loss
 from wzbench.errors import InputError
 
 
 def save_checkpoint(path: Path, model: TFPP, opt, epoch: int, step: int, history: list, done: bool) -> None:
-    tmp = path.with_suffix(".tmp")
-    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "epoch": epoch, "step": step, "epoch_done": done, "history": history}, tmp)
-    os.replace(tmp, path)
+    atomic_save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
+                 "epoch": epoch, "step": step, "epoch_done": done, "history": history}, path)
 
 
 def load_model(path: str | Path, map_location="cpu") -> tuple[TFPP, dict]:
