@@ -79,3 +79,33 @@ def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_pa
     assert main(["calibrate", "--weights", str(weights), "--data", str(data), "--split", "val"]) == 2
     assert "calibrate on the training split" in capsys.readouterr().err
     assert main(["calibrate", "--weights", str(tmp_path / "none.pt"), "--data", str(data)]) == 2
+
+
+@pytest.mark.parametrize("use_lidar", [False, True])
+def test_predict_writes_one_scored_prediction_per_frame_with_the_stored_thresholds(tmp_path, use_lidar):
+    import json
+
+    data = write_tiny_dataset(tmp_path / "data", [_annotation(1.75) for _ in range(5)], (192, 108), n_train=3)
+    if use_lidar:  # the camera+LiDAR model reads the raster
+        import numpy as np
+        from PIL import Image
+
+        (data / "raster").mkdir()
+        for i in range(5):
+            Image.fromarray(np.zeros((108, 192, 3), np.uint8)).save(data / "raster" / f"f{i:03d}.png")
+    torch.manual_seed(0)
+    model = BFPP(make_config("tiny", use_lidar=use_lidar))
+    weights = tmp_path / "w.pt"
+    low = {"lane": 0.0, "workzone": 0.0, "trajectory": 0.0}  # every query passes: output = all curves
+    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "decode_thresholds": low}, weights)
+    assert main(["predict", "--weights", str(weights), "--data", str(data), "--split", "val",
+                 "--out", str(tmp_path / "pred")]) == 0
+    files = sorted(p.name for p in (tmp_path / "pred").iterdir())
+    assert files == ["f003.json", "f004.json"]
+    doc = json.loads((tmp_path / "pred" / "f003.json").read_text())
+    assert doc["image_name"] == "f003.png" and doc["total_boundaries"] == len(doc["boundaries"]) > 0
+    high = {"lane": 1.01, "workzone": 1.01, "trajectory": 1.01}  # nothing passes
+    torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "decode_thresholds": high}, weights)
+    assert main(["predict", "--weights", str(weights), "--data", str(data), "--split", "val",
+                 "--out", str(tmp_path / "none")]) == 0
+    assert json.loads((tmp_path / "none" / "f003.json").read_text())["total_boundaries"] == 0

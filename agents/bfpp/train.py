@@ -354,7 +354,7 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     loader = DataLoader(ds, batch_size=16, collate_fn=collate)
     n = 0
     for batch in loader:
-        res = model(normalise(batch["image"]), batch.get("raster") if cfg.use_lidar else None)
+        res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
         for b, name in enumerate(batch["name"]):
             doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b, obj_threshold=thresholds),
                                                                     traj_threshold=thresholds["trajectory"])}
