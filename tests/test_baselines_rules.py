@@ -92,7 +92,6 @@ def test_convex_hull_grouping_merges_both_sides_and_blocks_the_corridor():
 
 def test_single_taper_pushes_the_centreline_into_the_open_lane():
     # a closure taper from the right shoulder (d = +3) across the ego lane to d = -0.5 over 8-40 m
-    frame = _straight_frame()
     xs = np.arange(8.0, 41.0, 4.0)
     ds = np.interp(xs, [8.0, 40.0], [3.0, -0.5])
     groups = group_chain([np.array([[x, d]]) for x, d in zip(xs, ds)])

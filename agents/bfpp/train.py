@@ -242,8 +242,6 @@ def export_weights(ckpt: str | Path, dest: str | Path) -> None:
                 **{k: ck[k] for k in ("decode_thresholds", "decode_calibration") if k in ck}}, dest)
 
 
-
-
 def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: BFPPConfig) -> WaveDataset:
     """`limit` evenly spread frames of `split` (all frames when split is None) at the model's resolution."""
     res = (cfg.image_width, cfg.image_height)

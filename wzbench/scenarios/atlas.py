@@ -100,7 +100,7 @@ def render_atlas(layout: M.Layout, path: str | Path, dpi: int = 110) -> None:
                                   gridspec_kw={"height_ratios": [height_in, 3.5]})
     _straight_panel(ax2, layout)
     ax.set_facecolor("#6b8e4e")
-    polys, lines = [], []
+    polys = []
     for lane in layout.road.lanes:
         c = as_points(lane.centre)
         left, right = _edges(c, lane.width)

@@ -384,7 +384,6 @@ def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     sep_type = ttype if M.DEVICE_SIZES[ttype][1] <= 0.62 else "drum"
     s_t0 = plan.stations_start()
     L = plan.L(w) * p.taper_factor
-    b_stations = []
     s = s_t0
     outer = r.forward_right_edge
     d_close = r.forward_left_edge + _offset(ptype, p.face_gap)  # final closure line, forward side of centre
