@@ -2,8 +2,12 @@
 weights file and their use by decoding."""
 from __future__ import annotations
 
+import json
+
+import numpy as np
 import pytest
 import torch
+from PIL import Image
 
 from agents.bfpp.calibrate import best_thresholds, calibrate, f1_by_threshold, thresholds_of
 from agents.bfpp.decode import decode
@@ -83,13 +87,8 @@ def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_pa
 
 @pytest.mark.parametrize("use_lidar", [False, True])
 def test_predict_writes_one_scored_prediction_per_frame_with_the_stored_thresholds(tmp_path, use_lidar):
-    import json
-
     data = write_tiny_dataset(tmp_path / "data", [_annotation(1.75) for _ in range(5)], (192, 108), n_train=3)
     if use_lidar:  # the camera+LiDAR model reads the raster
-        import numpy as np
-        from PIL import Image
-
         (data / "raster").mkdir()
         for i in range(5):
             Image.fromarray(np.zeros((108, 192, 3), np.uint8)).save(data / "raster" / f"f{i:03d}.png")

@@ -252,12 +252,8 @@ def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: 
 
 def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
     """Train / val splits; `limit` keeps an evenly spread subset of that many training frames."""
-    res = (cfg.image_width, cfg.image_height)
-    train_ds = WaveDataset(data, "train", resolution=res, raster=cfg.use_lidar)
-    if limit is not None and 0 < limit < len(train_ds):
-        names = [train_ds.names[i] for i in spread_indices(len(train_ds), limit)]
-        train_ds = WaveDataset(data, resolution=res, raster=cfg.use_lidar, names=names)
-    return train_ds, WaveDataset(data, "val", resolution=res, raster=cfg.use_lidar)
+    train_ds = spread_dataset(data, "train", limit if limit is not None and limit > 0 else None, cfg)
+    return train_ds, WaveDataset(data, "val", resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
 
 
 def add_train_parser(subparsers) -> None:
