@@ -1,5 +1,5 @@
-"""Ground cells: every triangle lies inside its cell's bound, and per-view culling draws the same pixels and beams
-as drawing the whole ground."""
+"""Ground cells: every triangle lies inside its cell's bound; the camera's per-view ground culling draws the same
+pixels as drawing the whole ground, and the LiDAR's object culling the same beams as drawing every object."""
 from __future__ import annotations
 
 import numpy as np
@@ -65,10 +65,18 @@ def test_camera_culling_changes_no_pixel(setup, monkeypatch):
 
 
 def test_lidar_culling_changes_no_beam(setup, monkeypatch):
+    """The LiDAR draws only objects (its ground is analytic): per-view object culling against drawing every
+    instance in every view."""
     _, gpu, poses = setup
     lidar = Lidar(gpu, PRESETS["perception"])
     culled = [lidar.sweep(*p, frame=i) for i, p in enumerate(poses)]
-    _whole_ground(gpu, monkeypatch)
+    views = lidar.used_views
+
+    def cull_nothing(origin, yaw):
+        return lambda xy, radius: (np.repeat(views, len(xy)), np.tile(np.arange(len(xy)), len(views)))
+
+    monkeypatch.setattr(lidar, "_cull_views", cull_nothing)
+    assert sum(int((t >= 5).sum()) for _, t in culled) > 50  # the poses see objects
     for i, (p, (pts, tags)) in enumerate(zip(poses, culled)):
         pts2, tags2 = lidar.sweep(*p, frame=i)
         assert np.array_equal(pts, pts2) and np.array_equal(tags, tags2)

@@ -52,3 +52,25 @@ def context():
 def renderer_name() -> str:
     ctx = context()
     return f"{ctx.info.get('GL_RENDERER', '?')} (GL {ctx.version_code})"
+
+
+_VIEWPORT_INDEXED = None
+
+
+def set_viewports(rects) -> None:
+    """Viewport array entries 0..n-1 = rects [(x, y, w, h), ...] (glViewportIndexedf, GL 4.1 /
+    ARB_viewport_array; moderngl has no binding, so it is fetched from EGL). moderngl's own `ctx.viewport`
+    (glViewport) resets every entry, so call this after it."""
+    global _VIEWPORT_INDEXED
+    if _VIEWPORT_INDEXED is None:
+        context()
+        egl = ctypes.CDLL(ctypes.util.find_library("EGL"))
+        egl.eglGetProcAddress.restype = ctypes.c_void_p
+        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+        addr = egl.eglGetProcAddress(b"glViewportIndexedf")
+        if not addr:
+            raise RendererUnavailable("the OpenGL driver lacks glViewportIndexedf (GL 4.1 / ARB_viewport_array)")
+        _VIEWPORT_INDEXED = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_float, ctypes.c_float, ctypes.c_float,
+                                             ctypes.c_float)(addr)
+    for i, (x, y, w, h) in enumerate(rects):
+        _VIEWPORT_INDEXED(i, float(x), float(y), float(w), float(h))

@@ -1,7 +1,9 @@
-"""Rotating LiDAR sampled from GL renders: four 90-degree views around the sensor write each pixel's surface
-plane (sensor-frame normal n and offset n.p) and its semantic tag + reflectivity; every beam is then intersected
-exactly with the plane of the pixel it falls in (exact on planar faces, independent of the view resolution,
-with a fall back to the pixel's own point at silhouettes).
+"""Rotating LiDAR. Objects (devices, props, vehicles) are sampled from GL renders: four 90-degree views around
+the sensor write each pixel's surface plane (sensor-frame normal n and offset n.p) and its semantic tag +
+reflectivity; every beam is then intersected exactly with the plane of the pixel it falls in (exact on planar
+faces, independent of the view resolution, with a fall back to the pixel's own point at silhouettes). The z = 0
+ground is not rasterised: each downward beam's ground range is exact (ray / plane) and its tag comes from a
+top-down map of the ground layers (groundmap); a beam returns the nearer of the two.
 
 Output: float32 (N, 4) x, y, z (sensor frame: x forward, y right, z up), intensity; uint8 tags (N,).
 Weather: range loss exp(-k r) from fog and rain, random rain dropout, range jitter; seeded by (seed, frame).
@@ -14,10 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from wzbench.sensors import rig
-from wzbench.sensors.gl import context
+from wzbench.sensors import semantic as S
+from wzbench.sensors.gl import context, set_viewports
+from wzbench.sensors.groundmap import GroundTagMap
 from wzbench.sensors.weather import Lighting, lighting
 
 ATMOSPHERE = 0.004  # intensity attenuation 1/m (CARLA's atmosphere_attenuation_rate default)
+GROUND_REFL = np.full(256, 0.12, dtype=np.float32)  # reflectivity by ground tag: asphalt, grass 0.12 ...
+GROUND_REFL[S.MARKING] = 0.6  # ... lane markings 0.6
 
 
 @dataclass(frozen=True)
@@ -64,7 +70,7 @@ class Lidar:
         from wzbench.sensors.camera import programs
 
         p = programs(self.ctx)
-        self.prog, self.gprog = p["lidar"], p["lidar_ground"]
+        self.prog = p["lidar"]
         n_az = max(1, int(round(config.points_per_sweep / config.channels)))
         el = np.radians(np.linspace(config.upper_fov, config.lower_fov, config.channels))
         az = np.radians(-config.horizontal_fov / 2 + (np.arange(n_az) + 0.5) * config.horizontal_fov / n_az) \
@@ -102,9 +108,11 @@ class Lidar:
         rgt = np.column_stack([-np.sin(va), np.cos(va), np.zeros_like(va)])
         pr = fwd + uc[:, None] * rgt + vc[:, None] * np.array([0.0, 0.0, 1.0])
         self.pix_dirs = pr / np.linalg.norm(pr, axis=1, keepdims=True)
-        self.dirs_cols = np.ascontiguousarray(self.dirs.T)  # (3, beams): column math in sweep()
-        self.pix_dirs_cols = np.ascontiguousarray(self.pix_dirs.T)
         self.pix_angle = np.arccos(np.clip(np.einsum("ij,ij->i", self.pix_dirs, self.dirs), -1.0, 1.0))
+        # per beam, float32 rows for sweep()'s column math: direction, its pixel's ray, angle between them
+        self.beam_cols = np.vstack([self.dirs.T, self.pix_dirs.T, self.pix_angle[None] + 1e-4]).astype(np.float32)
+        self.ground_map = GroundTagMap.of(gpu_scene)
+        self._ground_beams()
         size = (4 * self.vw, self.vh)
         self.rb_plane = self.ctx.renderbuffer(size, 4, dtype="f4")
         self.rb_tag = self.ctx.renderbuffer(size, 1, dtype="f4")
@@ -113,16 +121,36 @@ class Lidar:
         self.proj = rig.frustum_projection(self.u0, self.u1, self.v0, self.v1, 0.2, config.range * 1.5)
         self.last_tags = np.zeros(0, np.uint8)
 
-    def _cull(self, origin, view_az, yaw):
+    def _ground_beams(self) -> None:
+        """The ego stays level (the World is planar), so which beams meet the z = 0 ground, at what range and
+        incidence, and where relative to the sensor (in a frame turning with the ego), is fixed per mount."""
+        pos, axes = self.mount.pose(0.0, 0.0, 0.0)
+        world = self.dirs @ axes  # beam directions in the world frame of an ego at the origin, heading +x
+        with np.errstate(divide="ignore"):
+            t = -pos[2] / world[:, 2]
+        g = np.flatnonzero((world[:, 2] < 0) & (t <= self.cfg.range))
+        self.ground_beams = g
+        self.ground_range = np.full(len(self.dirs), np.inf, dtype=np.float32)
+        self.ground_range[g] = t[g]
+        self.ground_cos = np.zeros(len(self.dirs), dtype=np.float32)
+        self.ground_cos[g] = -world[g, 2]
+        self.ground_xy = pos[:2] + t[g, None] * world[g, :2]  # hit points, ego frame (x forward, y left)
+
+    def _cull_views(self, origin, yaw):
+        """cull(xy (N, 2), radius) -> (view, instance) index pairs, view-major: inside the range and the
+        view's 90-degree wedge (with margins), for each used view."""
         rng = self.cfg.range
-        c = math.cos(yaw + view_az)
-        s = math.sin(yaw + view_az)
+        ang = yaw + self.view_az[self.used_views]
+        c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        views = self.used_views
 
         def cull(xy, radius):
             d = xy - origin[:2]
             dist = np.hypot(d[:, 0], d[:, 1])
-            along = d[:, 0] * c + d[:, 1] * s
-            return (dist < rng + radius) & ((dist < radius + 1.0) | (along >= dist * 0.70710678 - radius - 0.5))
+            along = d[:, 0] * c + d[:, 1] * s  # (views, N)
+            vis = (dist < rng + radius) & ((dist < radius + 1.0) | (along >= dist * 0.70710678 - radius - 0.5))
+            vi, oi = np.nonzero(vis)
+            return views[vi], oi
 
         return cull
 
@@ -131,63 +159,73 @@ class Lidar:
         ctx = self.ctx
         pos, axes = self.mount.pose(ego_x, ego_y, ego_yaw)
         # a "level" sensor frame: mount yaw / pitch / roll included in axes
-        prog, gprog = self.prog, self.gprog
-        for p in (prog, gprog):
-            p["u_rot"].write(axes.astype("f4").T.copy().tobytes())  # GLSL column-major: rows = axes
-            p["u_origin"].value = tuple(float(v) for v in pos)
-        self.fbo.use()
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
-        sensor_yaw = math.atan2(axes[0, 1], axes[0, 0])
+        prog = self.prog
+        prog["u_rot"].write(axes.astype("f4").T.copy().tobytes())  # GLSL column-major: rows = axes
+        prog["u_origin"].value = tuple(float(v) for v in pos)
+        vps = np.zeros((4, 4, 4), dtype="f4")  # one view-projection per viewport (multi-view shader)
         for k in self.used_views:
             va = float(self.view_az[k])
             vaxes = np.stack([axes[0] * math.cos(va) + axes[1] * math.sin(va),
                               -axes[0] * math.sin(va) + axes[1] * math.cos(va), axes[2]])
-            vp = (self.proj @ rig.view_matrix(pos, vaxes)).T.astype("f4").tobytes()
-            prog["u_vp"].write(vp)
-            gprog["u_vp"].write(vp)
-            ctx.viewport = (k * self.vw, 0, self.vw, self.vh)
-            cull = self._cull(pos, va, sensor_yaw)
-            self.gpu.draw_ground(gprog, cull)
-            ctx.depth_func = "<"
-            self.gpu.draw_objects(prog, (self.view_key, int(k)), cull)
+            vps[k] = (self.proj @ rig.view_matrix(pos, vaxes)).T
+        prog["u_vp"].write(vps.tobytes())
+        self.fbo.use()
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        set_viewports([(k * self.vw, 0, self.vw, self.vh) for k in range(4)])
+        # objects only, the four views in one draw per mesh: the ground is analytic (below)
+        self.gpu.draw_objects_views(prog, self.view_key, self._cull_views(pos, math.atan2(axes[0, 1], axes[0, 0])))
+        ctx.viewport = (0, 0, 4 * self.vw, self.vh)  # glViewport: every viewport entry back to the whole target
+        # the z = 0 ground while GL draws: exact range along each downward beam, tag from the top-down map
+        c, s = math.cos(ego_yaw), math.sin(ego_yaw)
+        gx, gy = self.ground_xy[:, 0], self.ground_xy[:, 1]
+        tag = np.zeros(len(self.dirs), dtype=np.uint8)
+        tag[self.ground_beams] = self.ground_map.lookup(ego_x + c * gx - s * gy, ego_y + s * gx + c * gy)
+        r = self.ground_range.copy()
+        cos_inc = self.ground_cos.copy()
+        refl = np.take(GROUND_REFL, tag)
+        # objects: every beam is intersected with the plane of the pixel it falls in
         plane = np.frombuffer(self.fbo.read(components=4, attachment=0, dtype="f4"), np.float32).reshape(-1, 4)
         tagf = np.frombuffer(self.fbo.read(components=1, attachment=1, dtype="f4"), np.float32)
         tf = tagf[self.pix]
-        hit = np.flatnonzero(tf > 0.5)  # beams that met a surface (integer index: one gather per array)
-        nx, ny, nz, off = plane[self.pix[hit]].T.astype(np.float64)
-        dx, dy, dz = self.dirs_cols[:, hit]
-        qx, qy, qz = self.pix_dirs_cols[:, hit]
+        hit = np.flatnonzero(tf > 0.5)  # beams whose pixel shows an object
+        nx, ny, nz, off = np.take(plane, self.pix[hit], axis=0).T
+        dx, dy, dz, qx, qy, qz, angle = np.take(self.beam_cols, hit, axis=1)
         dn = dx * nx + dy * ny + dz * nz
         with np.errstate(divide="ignore", invalid="ignore"):
             t_beam = off / dn
             t_pix = off / (qx * nx + qy * ny + qz * nz)
-        cos_inc = np.abs(dn)
         # on one plane the beam and pixel ranges differ by about t * angle / cos(incidence); more means the beam
-        # left the pixel's surface (a silhouette): keep the pixel's own point then
-        allowed = 2.0 * np.abs(t_pix) * (self.pix_angle[hit] + 1e-4) / np.maximum(cos_inc, 0.02) + 0.02
-        bad = ~np.isfinite(t_beam) | (t_beam <= 0) | (np.abs(t_beam - t_pix) > allowed)
-        r = np.where(bad, t_pix, t_beam)
-        tf = tf[hit]
-        tags = tf.astype(np.int64)
-        refl = tf - tags
+        # left the pixel's surface (a silhouette): keep the pixel's own point then (NaN compares false)
+        allowed = 2.0 * np.abs(t_pix) * angle / np.maximum(np.abs(dn), 0.02) + 0.02
+        r_obj = np.where((t_beam > 0) & (np.abs(t_beam - t_pix) <= allowed), t_beam, t_pix)
+        near = r_obj < r[hit]  # objects stand on the ground: the nearer surface is what the beam meets
+        o, tf_o = hit[near], tf[hit[near]]
+        r[o] = r_obj[near]
+        cos_inc[o] = np.abs(dn[near])
+        tag[o] = tf_o.astype(np.uint8)
+        refl[o] = tf_o - tag[o]
+        cand = np.flatnonzero(r <= self.cfg.range)  # beams that met a surface in range, in beam order
+        r, cos_inc, tag, refl = r[cand], cos_inc[cand], tag[cand], refl[cand]
         # weather: deterministic for (seed, frame)
         rng = np.random.default_rng([self.seed & 0x7FFFFFFF, int(frame), 7])
         lt = self.light
-        u = rng.random(len(r))
-        keep = (r > 0.3) & (r <= self.cfg.range) & np.isfinite(r)
-        keep &= u < np.exp(-lt.lidar_k * r) * (1.0 - lt.lidar_dropout)
+        u = rng.random(len(r), dtype=np.float32)
+        keep = r > 0.3
+        keep &= u < np.exp(np.float32(-lt.lidar_k) * r) * np.float32(1.0 - lt.lidar_dropout)
         if lt.lidar_jitter > 0:
-            r = r + rng.normal(0.0, lt.lidar_jitter, len(r))
-        inten = refl * (0.3 + 0.7 * cos_inc) * np.exp(-(ATMOSPHERE + 2 * lt.lidar_k) * r)
+            r = r + rng.standard_normal(len(r), dtype=np.float32) * np.float32(lt.lidar_jitter)
         kept = np.flatnonzero(keep)
         rk = r[kept]
+        beam = cand[kept]
         pts = np.empty((len(kept), 4), dtype=np.float32)
-        pts[:, 0] = dx[kept] * rk
-        pts[:, 1] = dy[kept] * rk
-        pts[:, 2] = dz[kept] * rk
-        pts[:, 3] = inten[kept]
-        self.last_tags = tags[kept].astype(np.uint8)
+        for j in range(3):  # column by column: one gather and one strided write each
+            np.multiply(np.take(self.beam_cols[j], beam), rk, out=pts[:, j])
+        pts[:, 3] = refl[kept] * (0.3 + 0.7 * cos_inc[kept]) * np.exp(
+            np.float32(-(ATMOSPHERE + 2 * lt.lidar_k)) * rk)
+        self.last_tags = tag[kept]
         return pts, self.last_tags
 
     def release(self) -> None:

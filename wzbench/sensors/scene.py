@@ -29,6 +29,8 @@ LINE_W = 0.15
 SIMPLIFY_TOL = 0.02  # m
 LANE_OVERLAP = 0.05  # m
 CHUNK = 25.0  # m: ground triangles are grouped into cells this size, so views draw only the cells they see
+OFFROAD_CELL = 100.0  # m: off-road squares near the road (see _offroad)
+OFFROAD_NEAR = 300.0  # m beyond the road's bounding box covered by them
 
 
 def _flat_tris(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, colour, mat, sem) -> np.ndarray:
@@ -97,12 +99,34 @@ def _line(pts, nrm, s, offset: float, kind: str) -> np.ndarray:
     return np.zeros((0, 11), np.float32)
 
 
+def _offroad(lo: np.ndarray, hi: np.ndarray, margin: float, colour) -> np.ndarray:
+    """Off-road ground from the road's bounding box (lo, hi) out to `margin`: OFFROAD_CELL squares up to
+    OFFROAD_NEAR beyond the box, where a camera can stand or look down, and four large quads around them.
+    One huge quad instead loses the depth test to the lanes near the camera (its interpolated depth is off by
+    more than the layer offset when it is clipped at the near plane)."""
+    a = np.floor((lo - OFFROAD_NEAR) / OFFROAD_CELL) * OFFROAD_CELL
+    b = np.ceil((hi + OFFROAD_NEAR) / OFFROAD_CELL) * OFFROAD_CELL
+    xs = np.arange(a[0], b[0] + 1e-6, OFFROAD_CELL)
+    ys = np.arange(a[1], b[1] + 1e-6, OFFROAD_CELL)
+    gx, gy = np.meshgrid(xs[:-1], ys[:-1], indexing="ij")
+    x0, y0 = gx.ravel(), gy.ravel()
+    x1, y1 = x0 + OFFROAD_CELL, y0 + OFFROAD_CELL
+    L, H = lo - margin, hi + margin  # the frame: below, above, left and right of the cells
+    fx0 = np.array([L[0], L[0], L[0], b[0]])
+    fx1 = np.array([H[0], H[0], a[0], H[0]])
+    fy0 = np.array([L[1], b[1], a[1], a[1]])
+    fy1 = np.array([a[1], H[1], b[1], b[1]])
+    x0, x1 = np.concatenate([x0, fx0]), np.concatenate([x1, fx1])
+    y0, y1 = np.concatenate([y0, fy0]), np.concatenate([y1, fy1])
+    return _flat_tris(np.column_stack([x0, y0]), np.column_stack([x1, y0]), np.column_stack([x1, y1]),
+                      np.column_stack([x0, y1]), colour, MS.GRASS, S.OFFROAD)
+
+
 def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
     """(V, 11) triangles of the z = 0 layers in drawing order: off-road, shoulders, lanes, markings."""
     allpts = np.concatenate([G.as_points(ln.centre) for ln in layout.road.lanes])
-    lo, hi = allpts.min(axis=0) - margin, allpts.max(axis=0) + margin
-    ground = _flat_tris(np.array([lo]), np.array([[hi[0], lo[1]]]), np.array([hi]), np.array([[lo[0], hi[1]]]),
-                        OFFROAD_COL.get(layout.town, OFFROAD_COL["town01"]), MS.GRASS, S.OFFROAD)
+    ground = _offroad(allpts.min(axis=0), allpts.max(axis=0), margin,
+                      OFFROAD_COL.get(layout.town, OFFROAD_COL["town01"]))
     shoulders, lanes, lines = [], [], []
     for ln in layout.road.lanes:
         dense = G.resample(ln.centre, 1.0)
@@ -267,6 +291,7 @@ class GPUScene:
 
     VERT = (("in_pos", 3), ("in_nrm", 3), ("in_col", 3), ("in_mat", 1), ("in_sem", 1))
     INST = (("i_pose", 4), ("i_scale", 4), ("i_dims", 2))
+    INST_VIEWS = INST + (("i_view", 1),)  # multi-view draws (shaders.multiview): the viewport index per instance
     GROUND = (("in_pos", 3), ("in_col", 3), ("in_mat", 1), ("in_sem", 1))
 
     @staticmethod
@@ -293,12 +318,12 @@ class GPUScene:
         self.cap: dict[tuple, int] = {}
         self.vaos: dict[tuple, object] = {}
 
-    def _vao(self, prog, key, vbo, inst):
+    def _vao(self, prog, key, vbo, inst, inst_attrs=None):
         k = (id(prog), key)
         vao = self.vaos.get(k)
         if vao is None:
             vao = self.ctx.vertex_array(prog, [(vbo, *self._fmt(prog, self.VERT)),
-                                               (inst, *self._fmt(prog, self.INST, "/i"))])
+                                               (inst, *self._fmt(prog, inst_attrs or self.INST, "/i"))])
             self.vaos[k] = vao
         return vao
 
@@ -355,7 +380,7 @@ class GPUScene:
                 buf.release()
                 for k in [k for k in self.vaos if k[1] == key]:
                     self.vaos.pop(k).release()
-            buf = self.ctx.buffer(reserve=cap * INSTANCE_FLOATS * 4, dynamic=True)
+            buf = self.ctx.buffer(reserve=cap * data.shape[1] * 4, dynamic=True)
             self.inst[key], self.cap[key] = buf, cap
         if n:
             buf.write(np.ascontiguousarray(data).tobytes())
@@ -375,4 +400,24 @@ class GPUScene:
             buf = self._instances(g, view, data)
             self._vao(prog, (g.name, view), self.mesh_vbo[g.name], buf).render(instances=len(data))
             drawn += len(data)
+        return drawn
+
+    def draw_objects_views(self, prog, key, cull_views) -> int:
+        """Every group's instances for several views in one draw per group (multi-view program): the visible
+        instances of each view, view-major, each tagged with its viewport index; `cull_views(xy (N, 2),
+        radius) -> (views (V,), instances (V,))` index pairs of what each view sees."""
+        drawn = 0
+        for g in self.scene.groups:
+            data = g.data
+            if not len(data):
+                continue
+            vi, oi = cull_views(data[:, 0:2], g.radius * float(max(data[:, 4:7].max(), 1.0)))
+            if not len(oi):
+                continue
+            inst = np.empty((len(oi), INSTANCE_FLOATS + 1), dtype=np.float32)
+            inst[:, :INSTANCE_FLOATS] = data[oi]
+            inst[:, INSTANCE_FLOATS] = vi
+            buf = self._instances(g, key, inst)
+            self._vao(prog, (g.name, key), self.mesh_vbo[g.name], buf, self.INST_VIEWS).render(instances=len(oi))
+            drawn += len(oi)
         return drawn

@@ -301,18 +301,16 @@ def variant(source: str, rain: bool, headlights: bool, wet: bool) -> str:
             f"#define WET {str(wet).lower()}\n")
     return head + "\n#version 330\n" + defs + rest
 
-LIDAR_GROUND_FRAGMENT = """
-#version 330
-uniform mat3 u_rot;
-uniform vec3 u_origin;
-in vec3 v_world; in vec3 v_col;
-flat in int v_mat; flat in int v_sem;
-layout(location = 0) out vec4 o_plane;
-layout(location = 1) out float o_tag;
-void main() {
-    vec3 p = u_rot * (v_world - u_origin);
-    vec3 n = u_rot * vec3(0.0, 0.0, 1.0);
-    o_plane = vec4(n, dot(n, p));
-    o_tag = float(v_sem) + (v_mat == 6 ? 0.6 : 0.12);
-}
-"""
+
+def multiview(vertex_source: str) -> str:
+    """A vertex shader drawing into one of up to four viewports per instance: `u_vp` becomes an array indexed
+    by the per-instance attribute `i_view`, which also picks gl_ViewportIndex (the LiDAR's four views in one
+    draw; the clip-space arithmetic per vertex is the single-view shader's)."""
+    head, _, rest = vertex_source.partition("\n#version 330\n")
+    rest = rest.replace("uniform mat4 u_vp;", "uniform mat4 u_vp[4];\nin float i_view;")
+    pre, assign, post = rest.partition("gl_Position = u_vp * ")
+    if not assign:
+        raise ValueError("vertex shader without `gl_Position = u_vp * ...`")
+    rest = (pre + "int view = int(i_view + 0.5);\n    gl_ViewportIndex = view;\n    gl_Position = u_vp[view] * "
+            + post)
+    return head + "\n#version 330\n#extension GL_ARB_shader_viewport_layer_array : require\n" + rest
