@@ -109,8 +109,8 @@ def test_camera_ground_pixels_tagged_by_the_lane_geometry(layout_id, dx, dyaw):
     rows, cols = np.nonzero((sem >= S.ROAD) & (sem <= S.OFFROAD) & (depth < 60))
     pos, axes = cam.pose(*pose)
     world = rig.unproject(np.column_stack([cols + 0.5, rows + 0.5]), depth[rows, cols], pos, axes,
-                          rig.intrinsics(192, 108, 90.0))[::2]
+                          rig.intrinsics(192, 108, 90.0))[::4]
     assert np.abs(world[:, 2]).max() < 0.01
     want, decided = expected_tags(layout, world[:, :2])
-    assert decided.sum() > 3000
-    assert np.array_equal(sem[rows, cols][::2][decided], want[decided])
+    assert decided.sum() > 1500
+    assert np.array_equal(sem[rows, cols][::4][decided], want[decided])

@@ -96,7 +96,8 @@ def test_renderer_through_observer(world):
              SensorSpec(LIDAR, "lidar", 1.6, 0, 1.7, params={"preset": "perception", "raster_camera": "front"}),
              SensorSpec(LIDAR, "util", params={"preset": "utility"}),
              SensorSpec(SPEEDOMETER, "speed"), SensorSpec(IMU, "imu"), SensorSpec(GNSS, "gnss")]
-    obs = Observer(specs, world, world.layout, WEATHERS["storm_night"], 0).observe(0, 0.0)
+    observer = Observer(specs, world, world.layout, WEATHERS["storm_night"], 0)
+    obs = observer.observe(0, 0.0)
     assert obs["front"][1].shape == (108, 192, 4) and obs["front"][1].dtype == np.uint8
     assert set(obs["ids"][1]) == {"depth", "semantic"}
     assert obs["lidar"][1]["raster"].shape == (108, 192, 3)
@@ -105,6 +106,16 @@ def test_renderer_through_observer(world):
     # utility LiDAR on the roof mast: the road stays below the BF++ governor's z window
     assert util[:, 2].min() < -2.2
     assert obs["imu"][1].shape == (7,) and len(obs["gnss"][1]) == 3 and "speed" in obs["speed"][1]
+    # the runner closes the observer after each route: every GL object of the route is freed
+    r = observer.renderer
+    gpu = r.gpu
+    held = [gpu.ground_vbo, *gpu.mesh_vbo.values(), *gpu.inst.values(), *gpu.vaos.values(),
+            gpu._ground_tag_map.fbo, *(c[0].fbo for c in r.cameras.values()), *(l[0].fbo for l in r.lidars.values())]
+    assert gpu.inst and gpu.vaos
+    observer.close()
+    assert all(type(o.mglo).__name__ == "InvalidObject" for o in held)
+    assert observer.renderer is None
+    observer.close()  # twice is harmless
 
 
 def test_dataset_conditions():

@@ -310,6 +310,10 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         destroy_fault = _destroy(agent, limit, task)
         if destroy_fault:
             notes.append(f"destroy(): {destroy_fault}")
+        try:
+            observer.close()
+        except Exception as exc:  # freeing GL objects must not cost the record
+            notes.append(f"sensor release: {_fault_text(exc)}")
 
     try:
         world_hash = world.state_hash()

@@ -33,6 +33,12 @@ class Observer:
         self._prev_yaw: float | None = None
         self._prev_time: float | None = None
 
+    def close(self) -> None:
+        """Free the renderer's GL objects (a worker runs many routes on one GL context)."""
+        if self.renderer is not None:
+            self.renderer.release()
+            self.renderer = None
+
     def observe(self, frame: int, timestamp: float) -> Observation:
         ego = self.world.ego
         data: dict = {}

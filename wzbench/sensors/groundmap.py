@@ -17,6 +17,7 @@ from wzbench.sensors import semantic as S
 TILE = 25.0  # m per cell side
 RES = 0.04  # m per map pixel (markings are 0.12-0.15 m wide)
 
+_PROGRAMS: dict = {}
 TAG_FRAGMENT = """
 #version 330
 in vec3 v_world; in vec3 v_col;
@@ -37,7 +38,10 @@ class GroundTagMap:
         self.tile = float(tile)
         self.px = int(round(self.tile / res))
         self.res = self.tile / self.px
-        self.prog = self.ctx.program(vertex_shader=GROUND_VERTEX, fragment_shader=TAG_FRAGMENT)
+        key = id(self.ctx)
+        if key not in _PROGRAMS:  # compiled once per context (a worker builds a map per route)
+            _PROGRAMS[key] = self.ctx.program(vertex_shader=GROUND_VERTEX, fragment_shader=TAG_FRAGMENT)
+        self.prog = _PROGRAMS[key]
         size = (self.px, self.px)
         self.rb = self.ctx.renderbuffer(size, 1, dtype="f1")
         self.zbuf = self.ctx.depth_renderbuffer(size)
@@ -46,7 +50,6 @@ class GroundTagMap:
         chunks = gpu_scene.scene.ground_chunks[1:]
         xy = np.concatenate([c.xy for c in chunks]) if chunks else np.zeros((0, 2))
         rad = np.concatenate([c.radius for c in chunks]) if chunks else np.zeros(0)
-        self.chunks = (xy, rad)
         if len(xy):
             lo = np.floor((xy - rad[:, None]).min(axis=0) / self.tile).astype(int) - 2
             hi = np.floor((xy + rad[:, None]).max(axis=0) / self.tile).astype(int) + 2
@@ -109,5 +112,6 @@ class GroundTagMap:
         return np.take(self.pool.reshape(-1), (slot * self.px + row) * self.px + col)
 
     def release(self) -> None:
-        for r in (self.fbo, self.rb, self.zbuf, self.prog):
+        for r in (self.fbo, self.rb, self.zbuf):
             r.release()
+        self.pool = None

@@ -86,6 +86,8 @@ class Renderer:
             cam.release()
         for lid, _ in self.lidars.values():
             lid.release()
+        self.gpu.release()
+        self.cameras, self.lidars = {}, {}
 
 
 def raster_for(points: np.ndarray, lidar_spec, camera_spec) -> np.ndarray:

@@ -360,6 +360,21 @@ class GPUScene:
             vao.render_indirect(self._indirect(cmd), count=len(vis))
         ctx.polygon_offset = (0.0, 0.0)
 
+    def release(self) -> None:
+        """Free every GL object this scene made (buffers, vertex arrays, the LiDAR ground map)."""
+        for vao in self.vaos.values():
+            vao.release()
+        bufs = [self.ground_vbo, self.ident, *self.mesh_vbo.values(), *self.inst.values()]
+        if getattr(self, "_cmd_buf", None) is not None:
+            bufs.append(self._cmd_buf)
+        for b in bufs:
+            b.release()
+        self.vaos, self.inst, self.cap, self.mesh_vbo, self._cmd_buf = {}, {}, {}, {}, None
+        m = getattr(self, "_ground_tag_map", None)
+        if m is not None:
+            m.release()
+            self._ground_tag_map = None
+
     def _indirect(self, cmd: np.ndarray):
         data = cmd.tobytes()
         buf = getattr(self, "_cmd_buf", None)

@@ -70,7 +70,7 @@ class SensorRig:
         return res
 
     def close(self) -> None:
-        for obj in (self.camera, self.lidar):
+        for obj in (self.camera, self.lidar, self.gpu):
             try:
                 obj.release()
             except Exception:  # noqa: BLE001
