@@ -20,16 +20,17 @@ _PROGRAMS: dict = {}
 
 def programs(ctx, light: Lighting | None = None) -> dict:
     """Programs compiled once per context and weather variant (rain / headlights / wet): "object", "ground",
-    "sky" (+ "sky_vao"), "lidar" (multi-view: shaders.multiview)."""
+    "sky" (+ "sky_vao"), "lidar" (multi-view: shaders.multiview), "ground_tag" (groundmap)."""
     flags = (False, False, False) if light is None else (light.rain > 0, light.headlights > 0, light.wet > 0)
     key = (id(ctx), flags)
     if key not in _PROGRAMS:
-        from wzbench.sensors.shaders import LIDAR_FRAGMENT, multiview, variant
+        from wzbench.sensors.shaders import GROUND_TAG_FRAGMENT, LIDAR_FRAGMENT, multiview, variant
 
         p = {"object": ctx.program(vertex_shader=VERTEX, fragment_shader=variant(FRAGMENT, *flags)),
              "ground": ctx.program(vertex_shader=GROUND_VERTEX, fragment_shader=variant(GROUND_FRAGMENT, *flags)),
              "sky": ctx.program(vertex_shader=SKY_VERTEX, fragment_shader=variant(SKY_FRAGMENT, *flags)),
-             "lidar": ctx.program(vertex_shader=multiview(VERTEX), fragment_shader=LIDAR_FRAGMENT)}
+             "lidar": ctx.program(vertex_shader=multiview(VERTEX), fragment_shader=LIDAR_FRAGMENT),
+             "ground_tag": ctx.program(vertex_shader=GROUND_VERTEX, fragment_shader=GROUND_TAG_FRAGMENT)}
         tri = ctx.buffer(np.array([[-1, -1], [3, -1], [-1, 3]], dtype="f4").tobytes())
         p["sky_vao"] = ctx.vertex_array(p["sky"], [(tri, "2f", "in_xy")])
         _PROGRAMS[key] = p

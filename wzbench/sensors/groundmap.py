@@ -17,31 +17,19 @@ from wzbench.sensors import semantic as S
 TILE = 25.0  # m per cell side
 RES = 0.04  # m per map pixel (markings are 0.12-0.15 m wide)
 
-_PROGRAMS: dict = {}
-TAG_FRAGMENT = """
-#version 330
-in vec3 v_world; in vec3 v_col;
-flat in int v_mat; flat in int v_sem;
-layout(location = 0) out float o_sem;
-void main() { o_sem = float(v_sem) / 255.0; }
-"""
-
 
 class GroundTagMap:
     """`lookup(x, y)`: the ground's semantic id (uint8) at world points (x, y: float arrays of one shape)."""
 
     def __init__(self, gpu_scene, tile: float = TILE, res: float = RES):
-        from wzbench.sensors.shaders import GROUND_VERTEX
+        from wzbench.sensors.camera import programs
 
         self.gpu = gpu_scene
         self.ctx = gpu_scene.ctx
         self.tile = float(tile)
         self.px = int(round(self.tile / res))
         self.res = self.tile / self.px
-        key = id(self.ctx)
-        if key not in _PROGRAMS:  # compiled once per context (a worker builds a map per route)
-            _PROGRAMS[key] = self.ctx.program(vertex_shader=GROUND_VERTEX, fragment_shader=TAG_FRAGMENT)
-        self.prog = _PROGRAMS[key]
+        self.prog = programs(self.ctx)["ground_tag"]  # compiled once per context (a map is built per route)
         size = (self.px, self.px)
         self.rb = self.ctx.renderbuffer(size, 1, dtype="f1")
         self.zbuf = self.ctx.depth_renderbuffer(size)

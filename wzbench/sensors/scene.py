@@ -401,38 +401,36 @@ class GPUScene:
             buf.write(np.ascontiguousarray(data).tobytes())
         return buf
 
-    def draw_objects(self, prog, view, cull=None) -> int:
-        """Draw every group's instances; `cull(xy (N, 2), radius) -> bool mask` keeps the visible ones."""
+    def _draw_groups(self, prog, key, select, inst_attrs=None) -> int:
+        """One instanced draw per group of the instance rows `select(data, cull_radius)` returns."""
         drawn = 0
         for g in self.scene.groups:
             data = g.data
             if not len(data):
                 continue
-            if cull is not None:
-                data = data[cull(data[:, 0:2], g.radius * float(max(data[:, 4:7].max(), 1.0)))]
-                if not len(data):
-                    continue
-            buf = self._instances(g, view, data)
-            self._vao(prog, (g.name, view), self.mesh_vbo[g.name], buf).render(instances=len(data))
+            data = select(data, g.radius * float(max(data[:, 4:7].max(), 1.0)))
+            if not len(data):
+                continue
+            buf = self._instances(g, key, data)
+            self._vao(prog, (g.name, key), self.mesh_vbo[g.name], buf, inst_attrs).render(instances=len(data))
             drawn += len(data)
         return drawn
+
+    def draw_objects(self, prog, view, cull=None) -> int:
+        """Draw every group's instances; `cull(xy (N, 2), radius) -> bool mask` keeps the visible ones."""
+        if cull is None:
+            return self._draw_groups(prog, view, lambda data, radius: data)
+        return self._draw_groups(prog, view, lambda data, radius: data[cull(data[:, 0:2], radius)])
 
     def draw_objects_views(self, prog, key, cull_views) -> int:
         """Every group's instances for several views in one draw per group (multi-view program): the visible
         instances of each view, view-major, each tagged with its viewport index; `cull_views(xy (N, 2),
         radius) -> (views (V,), instances (V,))` index pairs of what each view sees."""
-        drawn = 0
-        for g in self.scene.groups:
-            data = g.data
-            if not len(data):
-                continue
-            vi, oi = cull_views(data[:, 0:2], g.radius * float(max(data[:, 4:7].max(), 1.0)))
-            if not len(oi):
-                continue
+        def tagged(data, radius):
+            vi, oi = cull_views(data[:, 0:2], radius)
             inst = np.empty((len(oi), INSTANCE_FLOATS + 1), dtype=np.float32)
             inst[:, :INSTANCE_FLOATS] = data[oi]
             inst[:, INSTANCE_FLOATS] = vi
-            buf = self._instances(g, key, inst)
-            self._vao(prog, (g.name, key), self.mesh_vbo[g.name], buf, self.INST_VIEWS).render(instances=len(oi))
-            drawn += len(oi)
-        return drawn
+            return inst
+
+        return self._draw_groups(prog, key, tagged, self.INST_VIEWS)

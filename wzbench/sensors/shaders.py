@@ -302,6 +302,15 @@ def variant(source: str, rain: bool, headlights: bool, wet: bool) -> str:
     return head + "\n#version 330\n" + defs + rest
 
 
+GROUND_TAG_FRAGMENT = """
+#version 330
+in vec3 v_world; in vec3 v_col;
+flat in int v_mat; flat in int v_sem;
+layout(location = 0) out float o_sem;  // the semantic id into a normalised uint8 target
+void main() { o_sem = float(v_sem) / 255.0; }
+"""
+
+
 def multiview(vertex_source: str) -> str:
     """A vertex shader drawing into one of up to four viewports per instance: `u_vp` becomes an array indexed
     by the per-instance attribute `i_view`, which also picks gl_ViewportIndex (the LiDAR's four views in one
