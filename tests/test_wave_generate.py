@@ -117,3 +117,17 @@ def test_generate_with_sensors_writes_camera_lidar_raster(tmp_path):
             with np.load(tmp_path / "lidar" / f"{n}.npz") as z:
                 assert z["points"].shape[1] == 4 and len(z["points"]) == len(z["tags"]) > 1000
             assert np.asarray(Image.open(tmp_path / "raster" / f"{n}.png")).shape == (108, 192, 3)
+
+
+def test_a_dead_worker_is_replaced_and_its_units_rerun(tmp_path, capsys):
+    from wave_fixtures import always_die, die_once
+
+    from wzbench.wave.generate import WorkerDied, run_parallel
+
+    got = []
+    run_parallel(die_once, [(str(tmp_path), i) for i in range(6)], 2, got.append)
+    assert sorted(got) == [i * i for i in range(6)]  # every unit exactly once, the killed one rerun
+    assert (tmp_path / "died").exists()
+    assert "a worker process died" in capsys.readouterr().err
+    with pytest.raises(WorkerDied, match="rerun the same command"):
+        run_parallel(always_die, [1, 2], 1, got.append, restarts=1)

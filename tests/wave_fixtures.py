@@ -21,3 +21,21 @@ def write_tiny_dataset(root: Path, annotations: list[dict], size: tuple[int, int
         names.append(name)
     (root / "splits.json").write_text(json.dumps({"frames": {"train": names[:n_train], "val": names[n_train:]}}))
     return root
+
+
+def die_once(unit: tuple[str, int]) -> int:
+    """Pool-worker function for the worker-death test: the first call for unit (dir, 3) kills its process
+    (leaving a marker file); every other call returns the unit's number squared."""
+    import os
+
+    marker = Path(unit[0]) / "died"
+    if unit[1] == 3 and not marker.exists():
+        marker.write_text("1")
+        os._exit(1)
+    return unit[1] ** 2
+
+
+def always_die(unit) -> int:
+    import os
+
+    os._exit(1)

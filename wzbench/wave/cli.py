@@ -84,7 +84,7 @@ def cmd_export_kitti(args) -> int:
 
 
 def cmd_generate(args) -> int:
-    from wzbench.wave.generate import GenConfig, generate
+    from wzbench.wave.generate import GenConfig, WorkerDied, generate
 
     w, h = _resolution(args.resolution)
     for name in ("limit", "workers", "layouts_per_town", "replays"):
@@ -102,7 +102,11 @@ def cmd_generate(args) -> int:
         from wzbench.wave.capture import check_sensors
 
         check_sensors()
-    m = generate(cfg, args.out, limit=args.limit, workers=args.workers, progress=sys.stderr.isatty())
+    try:
+        m = generate(cfg, args.out, limit=args.limit, workers=args.workers, progress=sys.stderr.isatty())
+    except WorkerDied as exc:
+        print(exc, file=sys.stderr)
+        return 1
     r = m["run"]
     print(f"frames={m['frames']} written={r['frames_written']} skipped={r['frames_skipped']} "
           f"multi_option={m['multi_option_frames']} seconds={r['seconds']} frames_per_s={r['frames_per_s']}")

@@ -38,6 +38,7 @@ ID_TOWNS = ("town01", "town10")
 OOD_TOWNS = ("town02", "town03", "town04", "town05")
 VAL_EVERY = 10
 MAX_ATTEMPTS = 30
+WORKER_RESTARTS = 3  # fresh pools after a worker process dies
 
 
 @dataclass(frozen=True)
@@ -288,10 +289,56 @@ def _init_worker(cfg: GenConfig, out: str) -> None:
     _WORKER = SequenceWorker(cfg, Path(out))
 
 
+def _init_pool_worker(cfg: GenConfig, out: str) -> None:
+    import faulthandler
+
+    faulthandler.enable()  # a crash in native code (the GL driver) prints the worker's Python stack to stderr
+    _init_worker(cfg, out)
+
+
 def _run_unit(unit: tuple[Sequence, list[int]]) -> tuple[int, list[dict]]:
     seq, frames = unit
     recs = _WORKER.run(seq, frames)
     return len(frames), recs
+
+
+class WorkerDied(RuntimeError):
+    """A generation worker process kept dying (the frames written so far are kept; a rerun resumes)."""
+
+
+def run_parallel(fn, units: list, workers: int, on_done, initializer=None, initargs=(),
+                 restarts: int = WORKER_RESTARTS, what: str = "wave generate") -> None:
+    """`fn(unit)` for every unit on `workers` spawned processes; `on_done(result)` per finished unit.
+
+    A worker that dies (a crash in the GL driver, the OOM killer) breaks the pool; the units it had not
+    finished are run again on a fresh pool (their finished frames are skipped), up to `restarts` times.
+    """
+    import multiprocessing as mp
+    import sys
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    todo = list(range(len(units)))
+    for attempt in range(restarts + 1):
+        done: set[int] = set()
+        try:
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=initializer,
+                                     initargs=initargs) as pool:
+                futures = {pool.submit(fn, units[i]): i for i in todo}
+                pending = set(futures)
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        result = f.result()  # raises BrokenProcessPool when a worker died
+                        done.add(futures[f])
+                        on_done(result)
+            return
+        except BrokenProcessPool:
+            todo = [i for i in todo if i not in done]
+            print(f"{what}: a worker process died; {len(todo)} units left, "
+                  f"restarting the pool (restart {attempt + 1} of {restarts})", file=sys.stderr)
+    raise WorkerDied(f"{what}: worker processes died {restarts + 1} times; what was written so far is kept; "
+                     "rerun the same command to resume")
 
 
 def generate(cfg: GenConfig, out: str | Path, limit: int | None = None, workers: int = 1,
@@ -323,14 +370,13 @@ def generate(cfg: GenConfig, out: str | Path, limit: int | None = None, workers:
         finally:
             _WORKER.close()
     else:
-        import multiprocessing as mp
+        def on_done(result):
+            nonlocal written
+            written += len(result[1])
+            if bar is not None:
+                bar.update(len(result[1]))
 
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(cfg, str(out))) as pool:
-            for n, recs in pool.imap_unordered(_run_unit, units, chunksize=1):
-                written += len(recs)
-                if bar is not None:
-                    bar.update(len(recs))
+        run_parallel(_run_unit, units, workers, on_done, _init_pool_worker, (cfg, str(out)))
     if bar is not None:
         bar.close()
     gen_s = time.perf_counter() - t1
