@@ -296,10 +296,10 @@ def _init_pool_worker(cfg: GenConfig, out: str) -> None:
     _init_worker(cfg, out)
 
 
-def _run_unit(unit: tuple[Sequence, list[int]]) -> tuple[int, list[dict]]:
+def _run_unit(unit: tuple[Sequence, list[int]]) -> list[dict]:
+    """The records of the frames this call wrote (finished frames are skipped)."""
     seq, frames = unit
-    recs = _WORKER.run(seq, frames)
-    return len(frames), recs
+    return _WORKER.run(seq, frames)
 
 
 class WorkerDied(RuntimeError):
@@ -307,7 +307,7 @@ class WorkerDied(RuntimeError):
 
 
 def run_parallel(fn, units: list, workers: int, on_done, initializer=None, initargs=(),
-                 restarts: int = WORKER_RESTARTS, what: str = "wave generate") -> None:
+                 restarts: int = WORKER_RESTARTS) -> None:
     """`fn(unit)` for every unit on `workers` spawned processes; `on_done(result)` per finished unit.
 
     A worker that dies (a crash in the GL driver, the OOM killer) breaks the pool; the units it had not
@@ -335,9 +335,9 @@ def run_parallel(fn, units: list, workers: int, on_done, initializer=None, inita
             return
         except BrokenProcessPool:
             todo = [i for i in todo if i not in done]
-            print(f"{what}: a worker process died; {len(todo)} units left, "
+            print(f"wave generate: a worker process died; {len(todo)} units left, "
                   f"restarting the pool (restart {attempt + 1} of {restarts})", file=sys.stderr)
-    raise WorkerDied(f"{what}: worker processes died {restarts + 1} times; what was written so far is kept; "
+    raise WorkerDied(f"wave generate: worker processes died {restarts + 1} times; what was written so far is kept; "
                      "rerun the same command to resume")
 
 
@@ -359,23 +359,21 @@ def generate(cfg: GenConfig, out: str | Path, limit: int | None = None, workers:
         bar = tqdm(total=total, initial=done_before, desc="wave generate", unit="frame", smoothing=0.05)
     t1 = time.perf_counter()
     written = 0
+
+    def on_done(recs: list[dict]) -> None:
+        nonlocal written
+        written += len(recs)
+        if bar is not None:
+            bar.update(len(recs))
+
     if workers <= 1:
         _init_worker(cfg, str(out))
         try:
             for u in units:
-                n, recs = _run_unit(u)
-                written += len(recs)
-                if bar is not None:
-                    bar.update(len(recs))
+                on_done(_run_unit(u))
         finally:
             _WORKER.close()
     else:
-        def on_done(result):
-            nonlocal written
-            written += len(result[1])
-            if bar is not None:
-                bar.update(len(result[1]))
-
         run_parallel(_run_unit, units, workers, on_done, _init_pool_worker, (cfg, str(out)))
     if bar is not None:
         bar.close()
