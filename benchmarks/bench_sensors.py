@@ -1,4 +1,4 @@
-"""Sensor speed on one core (LP_NUM_THREADS=1): ms per camera frame (RGB read back, clear_day) at 192x108,
+"""Sensor speed on one core (LP_NUM_THREADS=0: llvmpipe rasterises in the calling thread): ms per camera frame (RGB read back, clear_day) at 192x108,
 384x216 and 768x432, ms per 64-channel and 32-channel LiDAR sweep, and as a yardstick the same 64-channel rays
 cast through pymunk segment queries (2-D: each ray from the sensor to where it meets the ground or its range,
 against the footprints of every device and prop) in the same run.
@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("LP_NUM_THREADS", "1")
+os.environ.setdefault("LP_NUM_THREADS", "0")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 

@@ -133,3 +133,18 @@ def test_missing_gl_is_one_line(monkeypatch):
     with pytest.raises(RendererUnavailable) as exc:
         gl.context()
     assert "\n" not in str(exc.value) and "libegl1" in str(exc.value)
+
+
+def test_indexed_meshes_draw_the_same_triangles():
+    """Each mesh is uploaded as its distinct vertices plus indices: the index list rebuilds the triangle list bit
+    for bit, with fewer vertices to shade."""
+    from wzbench.sensors import meshes as MS
+    from wzbench.sensors.scene import indexed_mesh
+
+    for kind, make in {**MS.DEVICE_MESHES, **MS.PROP_MESHES}.items():
+        mesh = make()
+        verts, index = indexed_mesh(mesh)
+        assert index.dtype == np.uint32 and len(index) == len(mesh), kind
+        assert np.array_equal(verts[index], mesh), kind
+        assert len(verts) < len(mesh), kind
+        assert len(np.unique(verts, axis=0)) == len(verts), kind

@@ -136,3 +136,26 @@ def test_preview_cli(tmp_path):
     names = {p.name for p in tmp_path.iterdir()}
     assert names == {"camera.png", "depth.png", "semantic.png", "lidar_bev.png", "lidar_raster.png"}
     assert main(["sensors", "preview", "--layout", "nope", "--out", str(tmp_path)]) == 2
+
+
+def test_beams_above_the_ground_that_meet_an_object_are_returned_in_beam_order():
+    """Beams that never reach the ground in range (level or upward) return only where an object stops them;
+    they are merged into the sweep in beam order (channel by channel, top channel first)."""
+    import dataclasses
+
+    vx, vy, (ln, wd, ht) = 32.0, 9.0, (6.0, 2.2, 2.8)  # a 2.8 m work vehicle centred 10.4 m ahead of the sensor
+    lay = single_object_layout("work_vehicle", vx, vy, prop=True)
+    lay.props = [dataclasses.replace(lay.props[0], length=ln, width=wd, height=ht)]
+    w = compile(lay, 0, traffic=False)
+    scene = Scene(w.layout)
+    scene.update_from_world(w)
+    lid = Lidar(GPUScene(context(), scene), PRESETS["perception"])
+    pts, tags = lid.sweep(*EGO)  # ego at x 20; the sensor is 1.6 m forward, 1.7 m up
+    veh = pts[tags == S.VEHICLE].astype(float)
+    up = veh[veh[:, 2] > 0.0]  # above the sensor: a level or upward beam, which has no ground return
+    assert len(up) >= 20
+    px, py, pz = EGO[0] + 1.6 + veh[:, 0], EGO[1] + veh[:, 1], 1.7 + veh[:, 2]
+    assert np.all(np.abs(px - vx) < ln / 2 + 0.05) and np.all(np.abs(py - vy) < wd / 2 + 0.05)
+    assert np.all(pz < ht + 0.05)
+    elev = np.arctan2(pts[:, 2], np.hypot(pts[:, 0], pts[:, 1]))
+    assert np.all(np.diff(elev) < 1e-4)  # channel-major beam order, channels from +10 down to -30 degrees

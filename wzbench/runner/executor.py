@@ -43,7 +43,7 @@ class Watchdog:
 
 def _limit_threads_env() -> None:
     for k in THREAD_ENV:
-        os.environ.setdefault(k, "1")
+        os.environ.setdefault(k, "0" if k == "LP_NUM_THREADS" else "1")  # llvmpipe: 0 = in the calling thread
 
 
 def _die_with_parent() -> None:

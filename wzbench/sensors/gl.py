@@ -9,6 +9,7 @@ import ctypes.util
 import os
 
 _CTX = None
+LP_THREADS = "0"  # llvmpipe rasteriser threads per process: 0 = in the calling thread
 
 # Debian packages that provide what EGL rendering needs (installed by `make install` / .ci/run)
 EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1"
@@ -26,11 +27,13 @@ def _missing_library() -> str | None:
 
 
 def context():
-    """The process's moderngl context (created on first use, ~0.3 s). Sets LP_NUM_THREADS=1 unless set."""
+    """The process's moderngl context (created on first use, ~0.3 s). Sets LP_NUM_THREADS=0 unless set:
+    llvmpipe then rasterises in the calling thread (one core per process, no hand-off to a rasteriser thread;
+    the images are bit-identical to any thread count)."""
     global _CTX
     if _CTX is not None:
         return _CTX
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    os.environ.setdefault("LP_NUM_THREADS", LP_THREADS)
     try:
         import moderngl
     except ImportError:

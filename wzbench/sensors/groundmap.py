@@ -93,7 +93,7 @@ class GroundTagMap:
         cell = np.clip(ci - self.origin[0], 0, nx - 1) * ny + np.clip(cj - self.origin[1], 0, ny - 1)
         flat = self.grid.reshape(-1)
         slot = np.take(flat, cell)
-        if slot.min() < 0:
+        if slot.size and slot.min() < 0:
             for c in np.unique(cell[slot < 0]):
                 flat[c] = self._render(int(c) // ny, int(c) % ny)
             slot = np.take(flat, cell)

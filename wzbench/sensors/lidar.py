@@ -130,11 +130,11 @@ class Lidar:
             t = -pos[2] / world[:, 2]
         g = np.flatnonzero((world[:, 2] < 0) & (t <= self.cfg.range))
         self.ground_beams = g
-        self.ground_range = np.full(len(self.dirs), np.inf, dtype=np.float32)
-        self.ground_range[g] = t[g]
-        self.ground_cos = np.zeros(len(self.dirs), dtype=np.float32)
-        self.ground_cos[g] = -world[g, 2]
+        self.ground_range = t[g].astype(np.float32)  # per ground beam, in beam order
+        self.ground_cos = (-world[g, 2]).astype(np.float32)
         self.ground_xy = pos[:2] + t[g, None] * world[g, :2]  # hit points, ego frame (x forward, y left)
+        self.ground_index = np.full(len(self.dirs), -1, dtype=np.int64)  # beam -> its place in ground_beams
+        self.ground_index[g] = np.arange(len(g))
 
     def _cull_views(self, origin, yaw):
         """cull(xy (N, 2), radius) -> (view, instance) index pairs, view-major: inside the range and the
@@ -154,6 +154,15 @@ class Lidar:
 
         return cull
 
+    def _planes(self, pix: np.ndarray) -> np.ndarray:
+        """(len(pix), 4) surface planes at flat pixel indices `pix`, read back for the rows they span only."""
+        width = 4 * self.vw
+        rows = pix // width
+        r0, r1 = int(rows.min()), int(rows.max()) + 1
+        band = np.frombuffer(self.fbo.read(viewport=(0, r0, width, r1 - r0), components=4, attachment=0,
+                                           dtype="f4"), np.float32).reshape(-1, 4)
+        return np.take(band, pix - r0 * width, axis=0)
+
     def sweep(self, ego_x: float, ego_y: float, ego_yaw: float, frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """One sweep: (points float32 (N, 4) x, y, z, intensity in the sensor frame, tags uint8 (N,))."""
         ctx = self.ctx
@@ -170,7 +179,10 @@ class Lidar:
             vps[k] = (self.proj @ rig.view_matrix(pos, vaxes)).T
         prog["u_vp"].write(vps.tobytes())
         self.fbo.use()
+        # clear the tags and depth only: a plane is read only where this sweep wrote a tag
+        self.fbo.color_mask = ((False,) * 4, (True,) * 4)
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.fbo.color_mask = ((True,) * 4, (True,) * 4)
         ctx.disable(ctx.CULL_FACE | ctx.BLEND)
         ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = "<"
@@ -178,37 +190,50 @@ class Lidar:
         # objects only, the four views in one draw per mesh: the ground is analytic (below)
         self.gpu.draw_objects_views(prog, self.view_key, self._cull_views(pos, math.atan2(axes[0, 1], axes[0, 0])))
         ctx.viewport = (0, 0, 4 * self.vw, self.vh)  # glViewport: every viewport entry back to the whole target
-        # the z = 0 ground while GL draws: exact range along each downward beam, tag from the top-down map
+        # the z = 0 ground while GL draws: exact range along each downward beam, tag from the top-down map; every
+        # ground beam is in range, so the returns are the ground beams plus the other beams an object stops in range
         c, s = math.cos(ego_yaw), math.sin(ego_yaw)
         gx, gy = self.ground_xy[:, 0], self.ground_xy[:, 1]
-        tag = np.zeros(len(self.dirs), dtype=np.uint8)
-        tag[self.ground_beams] = self.ground_map.lookup(ego_x + c * gx - s * gy, ego_y + s * gx + c * gy)
+        tag = self.ground_map.lookup(ego_x + c * gx - s * gy, ego_y + s * gx + c * gy)
         r = self.ground_range.copy()
         cos_inc = self.ground_cos.copy()
         refl = np.take(GROUND_REFL, tag)
+        cand = self.ground_beams
         # objects: every beam is intersected with the plane of the pixel it falls in
-        plane = np.frombuffer(self.fbo.read(components=4, attachment=0, dtype="f4"), np.float32).reshape(-1, 4)
         tagf = np.frombuffer(self.fbo.read(components=1, attachment=1, dtype="f4"), np.float32)
         tf = tagf[self.pix]
         hit = np.flatnonzero(tf > 0.5)  # beams whose pixel shows an object
-        nx, ny, nz, off = np.take(plane, self.pix[hit], axis=0).T
-        dx, dy, dz, qx, qy, qz, angle = np.take(self.beam_cols, hit, axis=1)
-        dn = dx * nx + dy * ny + dz * nz
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_beam = off / dn
-            t_pix = off / (qx * nx + qy * ny + qz * nz)
-        # on one plane the beam and pixel ranges differ by about t * angle / cos(incidence); more means the beam
-        # left the pixel's surface (a silhouette): keep the pixel's own point then (NaN compares false)
-        allowed = 2.0 * np.abs(t_pix) * angle / np.maximum(np.abs(dn), 0.02) + 0.02
-        r_obj = np.where((t_beam > 0) & (np.abs(t_beam - t_pix) <= allowed), t_beam, t_pix)
-        near = r_obj < r[hit]  # objects stand on the ground: the nearer surface is what the beam meets
-        o, tf_o = hit[near], tf[hit[near]]
-        r[o] = r_obj[near]
-        cos_inc[o] = np.abs(dn[near])
-        tag[o] = tf_o.astype(np.uint8)
-        refl[o] = tf_o - tag[o]
-        cand = np.flatnonzero(r <= self.cfg.range)  # beams that met a surface in range, in beam order
-        r, cos_inc, tag, refl = r[cand], cos_inc[cand], tag[cand], refl[cand]
+        if len(hit):
+            plane = self._planes(self.pix[hit])
+            nx, ny, nz, off = plane.T
+            dx, dy, dz, qx, qy, qz, angle = self.beam_cols[:, hit]
+            dn = dx * nx + dy * ny + dz * nz
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_beam = off / dn
+                t_pix = off / (qx * nx + qy * ny + qz * nz)
+            # on one plane the beam and pixel ranges differ by about t * angle / cos(incidence); more means the beam
+            # left the pixel's surface (a silhouette): keep the pixel's own point then (NaN compares false)
+            allowed = 2.0 * np.abs(t_pix) * angle / np.maximum(np.abs(dn), 0.02) + 0.02
+            r_obj = np.where((t_beam > 0) & (np.abs(t_beam - t_pix) <= allowed), t_beam, t_pix)
+            at = self.ground_index[hit]  # objects stand on the ground: the nearer surface is what the beam meets
+            on_ground = at >= 0
+            near = np.where(on_ground, r_obj < r[np.maximum(at, 0)], r_obj <= self.cfg.range)
+            g_hit = near & on_ground
+            a = at[g_hit]
+            r[a] = r_obj[g_hit]
+            cos_inc[a] = np.abs(dn[g_hit])
+            tag[a] = tf[hit[g_hit]].astype(np.uint8)
+            refl[a] = tf[hit[g_hit]] - tag[a]
+            extra = near & ~on_ground  # beams that miss the ground but meet an object in range (beam order)
+            if extra.any():
+                beams = hit[extra]
+                ins = np.searchsorted(cand, beams)
+                t_e = tf[beams].astype(np.uint8)
+                cand = np.insert(cand, ins, beams)
+                r = np.insert(r, ins, r_obj[extra])
+                cos_inc = np.insert(cos_inc, ins, np.abs(dn[extra]))
+                tag = np.insert(tag, ins, t_e)
+                refl = np.insert(refl, ins, tf[beams] - t_e)
         # weather: deterministic for (seed, frame)
         rng = np.random.default_rng([self.seed & 0x7FFFFFFF, int(frame), 7])
         lt = self.light

@@ -286,6 +286,16 @@ LAYER_OFFSETS = (256.0, 0.0, -32.0, -64.0)  # off-road, shoulders, lanes, markin
 IDENTITY = np.array([[0, 0, 0, 0, 1, 1, 1, 0, 1, 1]], dtype=np.float32)
 
 
+def indexed_mesh(mesh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A triangle list (3 rows per triangle) as its distinct vertex rows and uint32 indices in the original
+    order: the same triangles (bit for bit), each shared vertex shaded once."""
+    verts, first, inverse = np.unique(mesh, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # vertices in order of first use (keeps the buffer close to the list's order)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return np.ascontiguousarray(verts[order]), rank[inverse.ravel()].astype(np.uint32)
+
+
 class GPUScene:
     """The scene's buffers in one GL context; per-view instance buffers so views can cull independently."""
 
@@ -313,17 +323,22 @@ class GPUScene:
         self.ground_vbo = ctx.buffer(np.ascontiguousarray(np.concatenate([g[:, 0:3], g[:, 6:11]], axis=1)).tobytes())
         self.ground_n = len(scene.ground)
         self.ident = ctx.buffer(IDENTITY.tobytes())
-        self.mesh_vbo = {g.name: ctx.buffer(g.mesh.tobytes()) for g in scene.groups}
+        self.mesh_vbo, self.mesh_ibo = {}, {}
+        for g in scene.groups:  # each mesh's distinct vertices once, drawn through an index buffer
+            verts, index = indexed_mesh(g.mesh)
+            self.mesh_vbo[g.name] = ctx.buffer(verts.tobytes())
+            self.mesh_ibo[g.name] = ctx.buffer(index.tobytes())
         self.inst: dict[tuple, object] = {}  # (group, view) -> buffer
         self.cap: dict[tuple, int] = {}
         self.vaos: dict[tuple, object] = {}
 
-    def _vao(self, prog, key, vbo, inst, inst_attrs=None):
+    def _vao(self, prog, key, vbo, inst, inst_attrs=None, ibo=None):
         k = (id(prog), key)
         vao = self.vaos.get(k)
         if vao is None:
             vao = self.ctx.vertex_array(prog, [(vbo, *self._fmt(prog, self.VERT)),
-                                               (inst, *self._fmt(prog, inst_attrs or self.INST, "/i"))])
+                                               (inst, *self._fmt(prog, inst_attrs or self.INST, "/i"))],
+                                        index_buffer=ibo, index_element_size=4)
             self.vaos[k] = vao
         return vao
 
@@ -364,12 +379,12 @@ class GPUScene:
         """Free every GL object this scene made (buffers, vertex arrays, the LiDAR ground map)."""
         for vao in self.vaos.values():
             vao.release()
-        bufs = [self.ground_vbo, self.ident, *self.mesh_vbo.values(), *self.inst.values()]
+        bufs = [self.ground_vbo, self.ident, *self.mesh_vbo.values(), *self.mesh_ibo.values(), *self.inst.values()]
         if getattr(self, "_cmd_buf", None) is not None:
             bufs.append(self._cmd_buf)
         for b in bufs:
             b.release()
-        self.vaos, self.inst, self.cap, self.mesh_vbo, self._cmd_buf = {}, {}, {}, {}, None
+        self.vaos, self.inst, self.cap, self.mesh_vbo, self.mesh_ibo, self._cmd_buf = {}, {}, {}, {}, {}, None
         m = getattr(self, "_ground_tag_map", None)
         if m is not None:
             m.release()
@@ -412,7 +427,8 @@ class GPUScene:
             if not len(data):
                 continue
             buf = self._instances(g, key, data)
-            self._vao(prog, (g.name, key), self.mesh_vbo[g.name], buf, inst_attrs).render(instances=len(data))
+            self._vao(prog, (g.name, key), self.mesh_vbo[g.name], buf, inst_attrs,
+                      self.mesh_ibo[g.name]).render(instances=len(data))
             drawn += len(data)
         return drawn
 

@@ -6,7 +6,7 @@ float32 x y z intensity in the LiDAR frame (mount (1.6, 0, 1.7), level), `lidar_
 raster: depth clip(d,0,60)/60, height clip((h+1)/4,0,1), hit mask, as 8-bit channels).
 
 Built on the suite's scene / camera classes (wzbench.sensors.scene, wzbench.sensors.camera); one GL context
-per worker process (LP_NUM_THREADS=1).
+per worker process (LP_NUM_THREADS=0).
 """
 from __future__ import annotations
 
