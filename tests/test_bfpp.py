@@ -94,6 +94,32 @@ def test_masked_distance_and_typed_matching():
     assert masked_distance(far, pred[:1], vis)[0, 0] == pytest.approx(0.0)
 
 
+def test_quality_objectness_target_scores_the_match():
+    """binary: every matched query's target is 1; quality: 2^-(cost / 0.5 m)^2, i.e. 1 for a perfect curve, 0.5
+    at the F1 threshold (0.5 m), 1/16 at 1 m; the matched costs come back from match()."""
+    from agents.bfpp.loss import objectness_target
+
+    cost = np.array([0.0, 0.25, 0.5, 1.0])
+    assert objectness_target(cost, "binary").tolist() == [1.0] * 4
+    assert objectness_target(cost, "quality") == pytest.approx([1.0, 2 ** -0.25, 0.5, 1 / 16])
+    with pytest.raises(ValueError):
+        objectness_target(cost, "soft")
+    a = anchor_distances()
+    pred = torch.stack([2.0 + 0 * a, -2.0 + 0 * a, 10 + 0 * a])
+    gt = {"y": torch.stack([-1.7 + 0 * a, 1.7 + 0 * a]), "vis": torch.ones(2, 38)}
+    rows, cols, c = match(pred, gt, with_cost=True)
+    assert c == pytest.approx([0.3, 0.3], abs=1e-5)
+    # the loss differs between the two targets only through L_obj
+    torch.manual_seed(0)
+    m = BFPP(make_config("tiny"))
+    out = m(torch.rand(1, 3, 108, 192))
+    tgt = [{t: {"y": gt["y"][:1], "vis": gt["vis"][:1], "range": torch.tensor([[0.0, 40.0]])}
+            for t in ("lane", "workzone", "trajectory")}]
+    _, lb = bfpp_loss(out, tgt, "binary")
+    _, lq = bfpp_loss(out, tgt, "quality")
+    assert lb["obj"] != lq["obj"] and all(lb[k] == lq[k] for k in ("point", "vis", "range", "ref"))
+
+
 def test_loss_decreases_when_fitting_one_scene():
     torch.manual_seed(0)
     m = BFPP(make_config("tiny"))

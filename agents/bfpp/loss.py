@@ -1,5 +1,6 @@
 """BF++ loss: Hungarian matching within each entity type on masked mean anchor distance, then
 L = 5 L_point (x2.5 on work-zone curves) + L_vis + 2 L_obj + 0.5 L_range + L_ref  (bfpp.md sec. 4).
+The objectness target of a matched query is 1 (the paper's) or, optionally, a quality score of its match.
 
 Targets, one dict per sample: for each type in ("lane", "workzone", "trajectory") a dict with
 `y` (N, 38) lateral offsets, `vis` (N, 38) visibility in {0, 1} and `range` (N, 2) forward range in metres.
@@ -36,28 +37,46 @@ def _type_predictions(out: dict, b: int, t: str):
             out["range"][sl])
 
 
-def match(pred_y: torch.Tensor, gt: dict) -> tuple[np.ndarray, np.ndarray]:
+def match(pred_y: torch.Tensor, gt: dict, with_cost: bool = False):
+    """Hungarian matching on masked mean anchor distance: (rows, cols), plus the matched pairs' costs (m) when
+    `with_cost`."""
     if len(gt["y"]) == 0:
-        return np.zeros(0, int), np.zeros(0, int)
+        empty = np.zeros(0, int)
+        return (empty, empty, np.zeros(0)) if with_cost else (empty, empty)
     cost = masked_distance(pred_y.detach(), gt["y"], gt["vis"]).cpu().numpy()
     rows, cols = linear_sum_assignment(cost)
-    return rows, cols
+    return (rows, cols, cost[rows, cols]) if with_cost else (rows, cols)
 
 
-def bfpp_loss(out: dict, targets: list[dict]) -> tuple[torch.Tensor, dict[str, float]]:
-    """Weighted BF++ objective over a batch; also returns the weighted terms (as floats) for logging."""
+OBJECTNESS_TARGETS = ("binary", "quality")
+QUALITY_TAU = 0.5  # m: the open-loop F1 threshold; a matched curve this far off gets objectness target 0.5
+
+
+def objectness_target(cost: np.ndarray, mode: str) -> np.ndarray:
+    """Target objectness of matched queries: 1 (`binary`, the paper's) or 2^-(cost / 0.5 m)^2 (`quality`: the
+    curve's chance of counting at F1@0.5, so that the score ranks good curves above poor ones)."""
+    if mode == "binary":
+        return np.ones(len(cost))
+    if mode == "quality":
+        return np.exp2(-(np.asarray(cost, dtype=np.float64) / QUALITY_TAU) ** 2)
+    raise ValueError(f"objectness target must be one of {OBJECTNESS_TARGETS}, not {mode!r}")
+
+
+def bfpp_loss(out: dict, targets: list[dict], objectness: str = "binary") -> tuple[torch.Tensor, dict[str, float]]:
+    """Weighted BF++ objective over a batch; also returns the weighted terms (as floats) for logging.
+    `objectness`: the matched queries' objectness target (:func:`objectness_target`)."""
     terms = {k: out["y"].new_zeros(()) for k in WEIGHTS}
     n_batch = len(targets)
     for b, tgt in enumerate(targets):
         for t in ("lane", "workzone", "trajectory"):
             y, y0, stages, vis, obj, rng = _type_predictions(out, b, t)
             gt = tgt[t]
-            rows, cols = match(y, gt)
+            rows, cols, cost = match(y, gt, with_cost=True)
             obj_target = torch.zeros_like(obj)
             if len(rows):
                 r = torch.as_tensor(rows, dtype=torch.long)
                 c = torch.as_tensor(cols, dtype=torch.long)
-                obj_target[r] = 1.0
+                obj_target[r] = torch.as_tensor(objectness_target(cost, objectness), dtype=obj.dtype)
                 gy, gv, gr = gt["y"][c], gt["vis"][c], gt["range"][c]
                 norm = gv.sum(-1).clamp(min=1.0)
                 factor = WZ_POINT_FACTOR if t == "workzone" else 1.0

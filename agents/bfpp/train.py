@@ -17,7 +17,7 @@ import torch
 from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from agents.bfpp.decode import ANCHORS, decode, to_boundaries
-from agents.bfpp.loss import bfpp_loss
+from agents.bfpp.loss import OBJECTNESS_TARGETS, bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate, spread_indices
@@ -78,8 +78,9 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[BFPP, dict]:
 
 
 @torch.no_grad()
-def evaluate(model: BFPP, loader, max_batches: int | None = None) -> dict:
-    """Validation loss terms and the open-loop metrics (wzbench.openloop) on decoded predictions."""
+def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: str = "binary") -> dict:
+    """Validation loss terms (with the run's objectness target) and the open-loop metrics (wzbench.openloop)
+    on decoded predictions."""
     from wzbench.openloop.metrics import evaluate_frames
 
     model.eval()
@@ -90,7 +91,7 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None) -> dict:
         if max_batches is not None and bi >= max_batches:
             break
         out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]])
+        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness)
         for k, v in logs.items():
             sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
         n += len(batch["targets"])
@@ -128,13 +129,16 @@ def epoch_order(n: int, batch_size: int, generator: torch.Generator, weights: to
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
           lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
           val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0,
-          save_every: int | None = None) -> Path:
+          save_every: int | None = None, objectness: str = "binary") -> Path:
     """Train; checkpoints `last.pt` each epoch and, with `save_every`, every that many steps inside an epoch
     (resumable mid-epoch: same frame order, same random state), and `best.pt` (best validation total loss).
 
     `oversample_multi` > 1 draws frames with two trajectory options that many times more often (a seeded
     weighted sampler with replacement, epoch length unchanged): they are ~1 % of WAVE frames, too few for the
-    second option's confidence, which the route command needs to choose a branch."""
+    second option's confidence, which the route command needs to choose a branch.
+
+    `objectness` is the matched queries' objectness target (agents.bfpp.loss.objectness_target: "binary" as
+    in the paper, or "quality"); each epoch's history record names it."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if threads:
@@ -162,6 +166,10 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         opt = torch.optim.AdamW(set_trainable(model, stage(start_epoch)), lr=stage_lr(start_epoch), weight_decay=0.05)
         if stage(partial["epoch"] if partial else ck["epoch"]) == stage(start_epoch):  # the state's own stage
             opt.load_state_dict(ck["optimizer"])
+        ran = {h.get("objectness", "binary") for h in history}
+        if ran - {objectness}:
+            raise InputError(str(last), "objectness", f"the run trained with {sorted(ran)[0]!r}; resume with "
+                             f"--objectness {sorted(ran)[0]}")
         log(f"resumed from {last} at epoch {start_epoch}" + (f", batch {partial['batches']}" if partial else ""))
     log(f"BF++ {cfg.name}{'+LiDAR' if cfg.use_lidar else ''}: {parameter_count(model) / 1e6:.2f}M parameters, "
         f"{len(train_ds)} train / {len(val_ds)} val frames")
@@ -203,7 +211,7 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
-            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]])
+            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], objectness)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
@@ -220,9 +228,9 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                                 {"partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
                                              "seconds": time.time() - t0}})
         train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
-        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches)
-        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": time.time() - t0,
-               "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches, objectness)
+        rec = {"epoch": epoch, "objectness": objectness, "train": train_logs, "val": val,
+               "seconds": time.time() - t0, "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
@@ -277,6 +285,9 @@ def add_train_parser(subparsers) -> None:
                    help="also checkpoint last.pt every N steps inside an epoch (0: at epoch ends only)")
     b.add_argument("--oversample-multi", type=float, default=1.0,
                    help="draw frames with two trajectory options K times more often (forks / exits)")
+    b.add_argument("--objectness", choices=OBJECTNESS_TARGETS, default="binary",
+                   help="objectness target of matched queries: 1 (binary, the paper's) or 2^-(cost/0.5 m)^2 "
+                        "(quality)")
     b.set_defaults(func=cmd_train)
     from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
 
@@ -304,7 +315,8 @@ def cmd_train(args) -> int:
     if not args.oversample_multi > 0:
         raise InputError("--oversample-multi", str(args.oversample_multi), "must be > 0")
     train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
-          args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every)
+          args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every,
+          objectness=args.objectness)
     return 0
 
 
