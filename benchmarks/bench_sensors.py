@@ -6,7 +6,7 @@ against the footprints of every device and prop) in the same run.
 Scene: the catalogue layout with the most devices (the synthetic closure if no catalogue is built), the ego at
 the preview pose looking into the work zone, traffic at its start positions.
 
-    LP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sensors.py [--layout ID_OR_PATH] [--frames N]
+    .venv/bin/python benchmarks/bench_sensors.py [--layout ID_OR_PATH] [--frames N]
 
 Last line: ``camera_192x108_ms=.. camera_384x216_ms=.. camera_768x432_ms=.. lidar64_ms=.. lidar32_ms=..
 pymunk_ratio=..`` (pymunk ms / lidar64 ms).
