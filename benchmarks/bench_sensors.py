@@ -1,5 +1,6 @@
-"""Sensor speed on one core (LP_NUM_THREADS=0: llvmpipe rasterises in the calling thread): ms per camera frame (RGB read back, clear_day) at 192x108,
-384x216 and 768x432, ms per 64-channel and 32-channel LiDAR sweep, and as a yardstick the same 64-channel rays
+"""Sensor speed on one core (LP_NUM_THREADS=0: llvmpipe rasterises in the calling thread): ms per camera frame
+(RGB read back, clear_day) at 192x108, 384x216 and 768x432, ms per 64-channel and 32-channel LiDAR sweep, and as
+a yardstick the same 64-channel rays
 cast through pymunk segment queries (2-D: each ray from the sensor to where it meets the ground or its range,
 against the footprints of every device and prop) in the same run.
 
