@@ -95,13 +95,16 @@ def test_masked_distance_and_typed_matching():
 
 
 def test_quality_objectness_target_scores_the_match():
-    """binary: every matched query's target is 1; quality: 2^-(cost / 0.5 m)^2, i.e. 1 for a perfect curve, 0.5
-    at the F1 threshold (0.5 m), 1/16 at 1 m; the matched costs come back from match()."""
+    """binary: every matched query's target is 1; quality: 2^-(cost / 0.5 m)^2 for lane / work-zone curves, i.e.
+    1 for a perfect curve, 0.5 at the F1 threshold (0.5 m), 1/16 at 1 m, and 1 for trajectory options; the
+    matched costs come back from match()."""
     from agents.bfpp.loss import objectness_target
 
     cost = np.array([0.0, 0.25, 0.5, 1.0])
     assert objectness_target(cost, "binary").tolist() == [1.0] * 4
     assert objectness_target(cost, "quality") == pytest.approx([1.0, 2 ** -0.25, 0.5, 1 / 16])
+    assert objectness_target(cost, "quality", "workzone") == pytest.approx([1.0, 2 ** -0.25, 0.5, 1 / 16])
+    assert objectness_target(cost, "quality", "trajectory").tolist() == [1.0] * 4  # option confidence
     with pytest.raises(ValueError):
         objectness_target(cost, "soft")
     a = anchor_distances()

@@ -1,6 +1,7 @@
 """BF++ loss: Hungarian matching within each entity type on masked mean anchor distance, then
 L = 5 L_point (x2.5 on work-zone curves) + L_vis + 2 L_obj + 0.5 L_range + L_ref  (bfpp.md sec. 4).
-The objectness target of a matched query is 1 (the paper's) or, optionally, a quality score of its match.
+The objectness target of a matched query is 1 (the paper's) or, optionally, a quality score of its match
+(lane and work-zone curves).
 
 Targets, one dict per sample: for each type in ("lane", "workzone", "trajectory") a dict with
 `y` (N, 38) lateral offsets, `vis` (N, 38) visibility in {0, 1} and `range` (N, 2) forward range in metres.
@@ -52,10 +53,12 @@ OBJECTNESS_TARGETS = ("binary", "quality")
 QUALITY_TAU = 0.5  # m: the open-loop F1 threshold; a matched curve this far off gets objectness target 0.5
 
 
-def objectness_target(cost: np.ndarray, mode: str) -> np.ndarray:
-    """Target objectness of matched queries: 1 (`binary`, the paper's) or 2^-(cost / 0.5 m)^2 (`quality`: the
-    curve's chance of counting at F1@0.5, so that the score ranks good curves above poor ones)."""
-    if mode == "binary":
+def objectness_target(cost: np.ndarray, mode: str, entity: str = "lane") -> np.ndarray:
+    """Target objectness of the matched queries of one entity type: 1 (`binary`, the paper's) or, with
+    `quality`, 2^-(cost / 0.5 m)^2 for lane and work-zone curves (the curve's chance of counting at F1@0.5, so
+    that the score ranks good curves above poor ones). Trajectory options keep 1 in both modes: their
+    confidence picks the option the car follows."""
+    if mode == "binary" or (mode == "quality" and entity == "trajectory"):
         return np.ones(len(cost))
     if mode == "quality":
         return np.exp2(-(np.asarray(cost, dtype=np.float64) / QUALITY_TAU) ** 2)
@@ -76,7 +79,7 @@ def bfpp_loss(out: dict, targets: list[dict], objectness: str = "binary") -> tup
             if len(rows):
                 r = torch.as_tensor(rows, dtype=torch.long)
                 c = torch.as_tensor(cols, dtype=torch.long)
-                obj_target[r] = torch.as_tensor(objectness_target(cost, objectness), dtype=obj.dtype)
+                obj_target[r] = torch.as_tensor(objectness_target(cost, objectness, t), dtype=obj.dtype)
                 gy, gv, gr = gt["y"][c], gt["vis"][c], gt["range"][c]
                 norm = gv.sum(-1).clamp(min=1.0)
                 factor = WZ_POINT_FACTOR if t == "workzone" else 1.0

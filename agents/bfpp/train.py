@@ -286,8 +286,8 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--oversample-multi", type=float, default=1.0,
                    help="draw frames with two trajectory options K times more often (forks / exits)")
     b.add_argument("--objectness", choices=OBJECTNESS_TARGETS, default="binary",
-                   help="objectness target of matched queries: 1 (binary, the paper's) or 2^-(cost/0.5 m)^2 "
-                        "(quality)")
+                   help="objectness target of matched lane / work-zone queries: 1 (binary, the paper's) or "
+                        "2^-(cost/0.5 m)^2 (quality); trajectory options keep 1")
     b.set_defaults(func=cmd_train)
     from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
 
