@@ -93,3 +93,20 @@ def test_a_run_resumed_mid_epoch_ends_where_the_uninterrupted_run_ends(data, tmp
     b = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
     assert a["epoch"] == b["epoch"] == 1 and "partial" not in b
     assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])
+
+
+def test_a_quality_objectness_run_records_it_and_resumes_only_with_it(data, tmp_path, capsys):
+    import torch
+
+    run = tmp_path / "q"
+    args = ["bfpp", "--config", "tiny", "--data", str(data), "--out", str(run), "--batch-size", "3",
+            "--threads", "1", "--objectness", "quality"]
+    assert main(args + ["--epochs", "1"]) == 0
+    hist = json.loads((run / "history.json").read_text())
+    assert [h["objectness"] for h in hist] == ["quality"]
+    assert torch.load(run / "last.pt", weights_only=False)["objectness"] == "quality"
+    capsys.readouterr()
+    assert main(args[:-1] + ["binary", "--epochs", "2", "--resume"]) == 2
+    assert "--objectness quality" in capsys.readouterr().err
+    assert main(args + ["--epochs", "2", "--resume"]) == 0
+    assert [h["objectness"] for h in json.loads((run / "history.json").read_text())] == ["quality", "quality"]

@@ -166,7 +166,7 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         opt = torch.optim.AdamW(set_trainable(model, stage(start_epoch)), lr=stage_lr(start_epoch), weight_decay=0.05)
         if stage(partial["epoch"] if partial else ck["epoch"]) == stage(start_epoch):  # the state's own stage
             opt.load_state_dict(ck["optimizer"])
-        ran = {h.get("objectness", "binary") for h in history}
+        ran = {ck.get("objectness", "binary")} | {h.get("objectness", "binary") for h in history}
         if ran - {objectness}:
             raise InputError(str(last), "objectness", f"the run trained with {sorted(ran)[0]!r}; resume with "
                              f"--objectness {sorted(ran)[0]}")
@@ -225,7 +225,8 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 it.set_postfix(loss=f"{logs['total']:.2f}")
             if save_every and done % save_every == 0 and done * batch_size < len(order):
                 save_checkpoint(last, model, opt, epoch - 1, step, history,
-                                {"partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
+                                {"objectness": objectness,
+                                 "partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
                                              "seconds": time.time() - t0}})
         train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches, objectness)
@@ -235,10 +236,10 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
             f"F1@0.5 {f1 if f1 is not None else float('nan'):.3f} ({rec['frames_per_hour']:.0f} frames/h)")
-        save_checkpoint(last, model, opt, epoch, step, history, {})
+        save_checkpoint(last, model, opt, epoch, step, history, {"objectness": objectness})
         if val["loss"].get("total", math.inf) < best:
             best = val["loss"]["total"]
-            save_checkpoint(out / "best.pt", model, opt, epoch, step, history, {})
+            save_checkpoint(out / "best.pt", model, opt, epoch, step, history, {"objectness": objectness})
         (out / "history.json").write_text(json.dumps(history, indent=1, default=float))
     return out / "best.pt"
 
