@@ -23,7 +23,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(k, "1")
-os.environ.setdefault("LP_NUM_THREADS", "0")  # as in the runner's workers
 
 AGENTS = "expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar"
 

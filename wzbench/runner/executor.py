@@ -26,7 +26,7 @@ from wzbench.runner.episode import (PHASE_AGENT, PHASE_IDLE, PHASE_SETUP, Heartb
                                     run_route)
 
 OnDone = Callable[[RouteTask, dict, dict], "RouteTask | None"]
-THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS", "LP_NUM_THREADS")
+THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")  # LP_NUM_THREADS: sensors.gl
 
 
 @dataclass
@@ -43,7 +43,7 @@ class Watchdog:
 
 def _limit_threads_env() -> None:
     for k in THREAD_ENV:
-        os.environ.setdefault(k, "0" if k == "LP_NUM_THREADS" else "1")  # llvmpipe: 0 = in the calling thread
+        os.environ.setdefault(k, "1")
 
 
 def _die_with_parent() -> None:

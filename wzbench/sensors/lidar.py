@@ -215,25 +215,24 @@ class Lidar:
             # left the pixel's surface (a silhouette): keep the pixel's own point then (NaN compares false)
             allowed = 2.0 * np.abs(t_pix) * angle / np.maximum(np.abs(dn), 0.02) + 0.02
             r_obj = np.where((t_beam > 0) & (np.abs(t_beam - t_pix) <= allowed), t_beam, t_pix)
+            tf_hit = tf[hit]
+            tag_hit = tf_hit.astype(np.uint8)  # the tag's integer part is the id, its fraction the reflectivity
+            refl_hit = tf_hit - tag_hit
+            cos_hit = np.abs(dn)
             at = self.ground_index[hit]  # objects stand on the ground: the nearer surface is what the beam meets
             on_ground = at >= 0
             near = np.where(on_ground, r_obj < r[np.maximum(at, 0)], r_obj <= self.cfg.range)
             g_hit = near & on_ground
             a = at[g_hit]
-            r[a] = r_obj[g_hit]
-            cos_inc[a] = np.abs(dn[g_hit])
-            tag[a] = tf[hit[g_hit]].astype(np.uint8)
-            refl[a] = tf[hit[g_hit]] - tag[a]
+            r[a], cos_inc[a], tag[a], refl[a] = r_obj[g_hit], cos_hit[g_hit], tag_hit[g_hit], refl_hit[g_hit]
             extra = near & ~on_ground  # beams that miss the ground but meet an object in range (beam order)
             if extra.any():
-                beams = hit[extra]
-                ins = np.searchsorted(cand, beams)
-                t_e = tf[beams].astype(np.uint8)
-                cand = np.insert(cand, ins, beams)
+                ins = np.searchsorted(cand, hit[extra])
+                cand = np.insert(cand, ins, hit[extra])
                 r = np.insert(r, ins, r_obj[extra])
-                cos_inc = np.insert(cos_inc, ins, np.abs(dn[extra]))
-                tag = np.insert(tag, ins, t_e)
-                refl = np.insert(refl, ins, tf[beams] - t_e)
+                cos_inc = np.insert(cos_inc, ins, cos_hit[extra])
+                tag = np.insert(tag, ins, tag_hit[extra])
+                refl = np.insert(refl, ins, refl_hit[extra])
         # weather: deterministic for (seed, frame)
         rng = np.random.default_rng([self.seed & 0x7FFFFFFF, int(frame), 7])
         lt = self.light

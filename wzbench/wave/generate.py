@@ -284,7 +284,6 @@ _WORKER: SequenceWorker | None = None
 
 def _init_worker(cfg: GenConfig, out: str) -> None:
     global _WORKER
-    os.environ.setdefault("LP_NUM_THREADS", "0")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     _WORKER = SequenceWorker(cfg, Path(out))
 
