@@ -20,7 +20,7 @@ from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import OBJECTNESS_TARGETS, bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
 from wzbench.errors import InputError
-from wzbench.wave.dataset import WaveDataset, collate, spread_indices
+from wzbench.wave.dataset import ConcatWave, WaveDataset, collate, spread_indices
 
 IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
 IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
@@ -260,9 +260,28 @@ def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: 
 
 
 def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
-    """Train / val splits; `limit` keeps an evenly spread subset of that many training frames."""
-    train_ds = spread_dataset(data, "train", limit if limit is not None and limit > 0 else None, cfg)
-    return train_ds, WaveDataset(data, "val", resolution=(cfg.image_width, cfg.image_height), raster=cfg.use_lidar)
+    """Train / val splits; `limit` keeps an evenly spread subset of that many training frames.
+
+    `data` may name several folders, comma-separated: training reads the train split of each (one ConcatWave);
+    validation is the first folder's val split, so validation numbers stay comparable across mixes."""
+    roots = [d for d in str(data).split(",") if d]
+    if not roots:
+        raise InputError("--data", repr(data), "expected a dataset folder or a comma list of them")
+    limit = limit if limit is not None and limit > 0 else None
+    res = (cfg.image_width, cfg.image_height)
+    if len(roots) == 1:
+        train_ds = spread_dataset(roots[0], "train", limit, cfg)
+    else:
+        parts = [WaveDataset(r, "train", resolution=res, raster=cfg.use_lidar) for r in roots]
+        keep = set(spread_indices(sum(len(p) for p in parts), limit))
+        subsets, start = [], 0
+        for r, part in zip(roots, parts):
+            names = [n for j, n in enumerate(part.names) if start + j in keep]
+            start += len(part)
+            if names:
+                subsets.append(WaveDataset(r, resolution=res, raster=cfg.use_lidar, names=names))
+        train_ds = ConcatWave(subsets)
+    return train_ds, WaveDataset(roots[0], "val", resolution=res, raster=cfg.use_lidar)
 
 
 def add_train_parser(subparsers) -> None:
@@ -270,7 +289,9 @@ def add_train_parser(subparsers) -> None:
     sub = p.add_subparsers(dest="model", required=True)
     b = sub.add_parser("bfpp", help="train BF++-Camera or, with --lidar, BF++-Camera+LiDAR")
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full")
-    b.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
+    b.add_argument("--data", required=True,
+                   help="dataset folder written by `wzbench wave generate`, or a comma list of folders (e.g. "
+                        "plus `wzbench wave dagger` frames): train = every folder's train split, val = the first's")
     b.add_argument("--out", required=True, help="run folder (checkpoints, history.json)")
     b.add_argument("--epochs", type=int, default=8)
     b.add_argument("--batch-size", type=int, default=12)

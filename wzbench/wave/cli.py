@@ -32,25 +32,41 @@ def _resolution(value: str) -> tuple[int, int]:
     return w, h
 
 
+def _add_frame_args(p: argparse.ArgumentParser) -> None:
+    """The arguments `wave generate` and `wave dagger` share (which layouts, conditions, camera, output)."""
+    p.add_argument("--towns", default="town01,town10", help="comma list or all (default town01,town10)")
+    p.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(S.CONDITIONS)})")
+    p.add_argument("--devices", default="all", help="main device types, comma list or all")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--resolution", default="192x108", help="camera WIDTHxHEIGHT (default 192x108)")
+    p.add_argument("--layouts-per-town", type=int, default=24, help="training layouts per town (default 24)")
+    p.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    p.add_argument("--frame-dt", type=float, default=0.4, help="seconds of driving between frames (default 0.4)")
+    p.add_argument("--no-sensors", action="store_true",
+                   help="annotations only (analytic occlusion), no camera / LiDAR files")
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("wave", help="WAVE-style dataset: generate frames, overlays, schema check")
     sub = p.add_subparsers(dest="wave_command", required=True, parser_class=type(p))
     g = sub.add_parser("generate", help="replay training layouts and write frames + annotations",
                        description="Frames in the paper's schema from NEW layouts (never the closed-loop ones).")
-    g.add_argument("--towns", default="town01,town10", help="comma list or all (default town01,town10)")
-    g.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(S.CONDITIONS)})")
-    g.add_argument("--devices", default="all", help="main device types, comma list or all")
-    g.add_argument("--out", required=True, help="output directory")
+    _add_frame_args(g)
     g.add_argument("--limit", type=int, default=None, help="stop after N frames (round-robin over sequences)")
-    g.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    g.add_argument("--resolution", default="192x108", help="camera WIDTHxHEIGHT (default 192x108)")
-    g.add_argument("--layouts-per-town", type=int, default=24, help="training layouts per town (default 24)")
     g.add_argument("--replays", type=int, default=3, help="replays (conditions) per trajectory option (default 3)")
-    g.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    g.add_argument("--frame-dt", type=float, default=0.4, help="seconds of driving between frames (default 0.4)")
-    g.add_argument("--no-sensors", action="store_true",
-                   help="annotations only (analytic occlusion), no camera / LiDAR files")
     g.set_defaults(func=cmd_generate)
+    d = sub.add_parser("dagger", help="frames from an agent's own closed-loop states (DAgger-style aggregation)",
+                       description="An agent drives the dataset's layouts closed loop; its poses are rendered and "
+                                   "annotated like replay frames (wzbench.wave.dagger).")
+    d.add_argument("--agent", default="bfpp_cam", help="registered agent or file.py:Class (default bfpp_cam)")
+    d.add_argument("--families", default="all", help=f"comma list or all ({', '.join(M.FAMILIES)})")
+    d.add_argument("--splits", default="train,val", help="dataset splits whose layouts are driven (default train,val)")
+    d.add_argument("--rollouts", type=int, default=2, help="rollouts per layout, each its own condition (default 2)")
+    d.add_argument("--stuck-s", type=float, default=3.0, help="end a rollout after this long standing (default 3)")
+    d.add_argument("--max-s", type=float, default=180.0, help="longest rollout in simulated seconds (default 180)")
+    _add_frame_args(d)
+    d.set_defaults(func=cmd_dagger)
     o = sub.add_parser("overlay", help="draw annotations over camera images and a LiDAR bird's-eye view")
     o.add_argument("data", help="dataset directory (with annotations/, images/, lidar/)")
     o.add_argument("--names", default=None, help="comma list of frame names (default: spread over the data)")
@@ -84,24 +100,9 @@ def cmd_export_kitti(args) -> int:
 
 
 def cmd_generate(args) -> int:
-    from wzbench.wave.generate import GenConfig, WorkerDied, generate
+    from wzbench.wave.generate import WorkerDied, generate
 
-    w, h = _resolution(args.resolution)
-    for name in ("limit", "workers", "layouts_per_town", "replays"):
-        v = getattr(args, name)
-        if v is not None and v < 1:
-            raise InputError(f"--{name.replace('_', '-')}", "value", f"must be >= 1, got {v}")
-    if not args.frame_dt > 0:
-        raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
-    cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
-                    conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
-                    devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
-                    layouts_per_town=args.layouts_per_town, replays=args.replays, seed=args.seed, width=w, height=h,
-                    frame_dt=args.frame_dt, sensors=not args.no_sensors)
-    if cfg.sensors:
-        from wzbench.wave.capture import check_sensors
-
-        check_sensors()
+    cfg = _gen_config(args, args.replays)
     try:
         m = generate(cfg, args.out, limit=args.limit, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:
@@ -111,6 +112,53 @@ def cmd_generate(args) -> int:
     print(f"frames={m['frames']} written={r['frames_written']} skipped={r['frames_skipped']} "
           f"multi_option={m['multi_option_frames']} seconds={r['seconds']} frames_per_s={r['frames_per_s']}")
     for k in ("split", "town", "condition", "device"):
+        print(f"{k}: " + " ".join(f"{a}={b}" for a, b in m["counts"][k].items()))
+    return 0
+
+
+def _gen_config(args, replays: int = 1):
+    from wzbench.wave.generate import GenConfig
+
+    w, h = _resolution(args.resolution)
+    for name in ("limit", "workers", "layouts_per_town", "replays", "rollouts"):
+        v = getattr(args, name, None)
+        if v is not None and v < 1:
+            raise InputError(f"--{name.replace('_', '-')}", "value", f"must be >= 1, got {v}")
+    if not args.frame_dt > 0:
+        raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
+    cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
+                    conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
+                    devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
+                    layouts_per_town=args.layouts_per_town, replays=replays, seed=args.seed, width=w, height=h,
+                    frame_dt=args.frame_dt, sensors=not args.no_sensors)
+    if cfg.sensors:
+        from wzbench.wave.capture import check_sensors
+
+        check_sensors()
+    return cfg
+
+
+def cmd_dagger(args) -> int:
+    from wzbench.agent import resolve_agent
+    from wzbench.wave.dagger import RolloutConfig, generate
+    from wzbench.wave.generate import WorkerDied
+
+    cfg = _gen_config(args)
+    for name in ("stuck_s", "max_s"):
+        if not getattr(args, name) > 0:
+            raise InputError(f"--{name.replace('_', '-')}", "value", f"must be > 0, got {getattr(args, name)}")
+    splits = _list_arg(args.splits, ("train", "val", "ood"), "--splits")
+    resolve_agent(args.agent)  # a bad name fails here, before any worker starts
+    rc = RolloutConfig(agent=args.agent, families=_list_arg(args.families, M.FAMILIES, "--families"),
+                       rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits)
+    try:
+        m = generate(cfg, rc, args.out, workers=args.workers, progress=sys.stderr.isatty())
+    except WorkerDied as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    print(f"frames={m['frames']} written={m['run']['frames_written']} rollouts={m['rollouts']['sequences']} "
+          f"seconds={m['run']['seconds']} ends: " + " ".join(f"{k}={v}" for k, v in m["rollouts"]["ends"].items()))
+    for k in ("split", "family", "condition"):
         print(f"{k}: " + " ".join(f"{a}={b}" for a, b in m["counts"][k].items()))
     return 0
 

@@ -133,3 +133,19 @@ def collate(batch: list[dict]) -> dict:
         if all(key in b for b in batch):
             out[key] = torch.stack([b[key] for b in batch])
     return out
+
+
+class ConcatWave(torch.utils.data.ConcatDataset):
+    """Several WaveDatasets read as one (``names``, ``annotation(i)`` and items as a single WaveDataset's);
+    for training on a replay dataset plus frames from other sources (e.g. `wzbench wave dagger`)."""
+
+    def __init__(self, parts: list[WaveDataset]):
+        super().__init__(parts)
+        self.parts = list(parts)
+        self.names = [n for part in self.parts for n in part.names]
+
+    def annotation(self, i: int) -> dict:
+        import bisect
+
+        k = bisect.bisect_right(self.cumulative_sizes, i)
+        return self.parts[k].annotation(i - (self.cumulative_sizes[k - 1] if k else 0))

@@ -55,6 +55,7 @@ class Sequence:
     seed: int
     split: str
     n_frames: int
+    kind: str = "r"  # "r": seeded replay of the option (wzbench.wave.replay); "a": an agent's own rollout
 
     @property
     def layout_key(self) -> str:
@@ -62,7 +63,7 @@ class Sequence:
 
     @property
     def key(self) -> str:
-        return f"{self.layout_key}_{self.option_id}_r{self.replay}"
+        return f"{self.layout_key}_{self.option_id}_{self.kind}{self.replay}"
 
     def frame_name(self, i: int) -> str:
         return f"{self.key}_{i:04d}"
@@ -196,6 +197,8 @@ def _npz_bytes(**arrays) -> bytes:
 class SequenceWorker:
     """Renders and annotates the frames of sequences; keeps the last layout and sensor rig between calls."""
 
+    source = ""  # metadata.source of the frames ("" = the seeded replays, written without the key)
+
     def __init__(self, cfg: GenConfig, out: Path):
         from wzbench.wave.camera import Camera
 
@@ -224,18 +227,26 @@ class SequenceWorker:
                                   self.cfg.height, seed=seq.seed)
             self._rig_key = (seq.layout_key, seq.condition)
 
-    def run(self, seq: Sequence, frames: list[int]) -> list[dict]:
-        from wzbench.wave.annotate import annotate
+    def poses(self, seq: Sequence) -> list:
+        """The ego poses of a sequence's frames (the seeded replay of its option)."""
         from wzbench.wave.replay import replay_poses
 
+        opt = next(o for o in self._layout.trajectory_options if o.option_id == seq.option_id)
+        return replay_poses(opt.points, np.random.default_rng(seq.seed), self._layout.work_zone.approach_speed,
+                            self.cfg.frame_dt)
+
+    def run(self, seq: Sequence, frames: list[int]) -> list[dict]:
         todo = [i for i in frames if not (self.out / "annotations" / f"{seq.frame_name(i)}.json").exists()]
         if not todo:
             return []
         self._load(seq)
+        return self.write_frames(seq, self.poses(seq), todo)
+
+    def write_frames(self, seq: Sequence, poses: list, todo: list[int]) -> list[dict]:
+        """Render, annotate and write frames `todo` of a sequence at `poses` (its layout already loaded)."""
+        from wzbench.wave.annotate import annotate
+
         lay = self._layout
-        opt = next(o for o in lay.trajectory_options if o.option_id == seq.option_id)
-        poses = replay_poses(opt.points, np.random.default_rng(seq.seed), lay.work_zone.approach_speed,
-                             self.cfg.frame_dt)
         time_of_day, rain = S.split_condition(seq.condition)
         records = []
         for i in todo:
@@ -258,6 +269,8 @@ class SequenceWorker:
                           "speed": round(pose.speed, 3), "lateral_offset": round(pose.lateral, 4)},
                   "camera": self.camera.to_dict(), "occlusion": "depth" if depth is not None else "analytic",
                   "device_types_present": sorted({d.type for d in lay.devices})}
+            if self.source:
+                md["source"] = self.source
             doc = annotate(self._scene, pose.as_tuple(), self.camera, seq.option_id, depth=depth, metadata=md,
                            image_name=f"{name}.png")
             _atomic_bytes(self.out / "annotations" / f"{name}.json", json.dumps(doc, separators=(",", ":")).encode())

@@ -1,0 +1,11 @@
+"""A scripted agent for the `wave dagger` tests: holds its heading at 6 m/s, so it leaves any shifted option."""
+from __future__ import annotations
+
+from wzbench.agent import BaseAgent
+from wzbench.control import Control
+
+
+class StraightAgent(BaseAgent):
+    def run_step(self, obs, timestamp):
+        speed = obs["speed"][1]["speed"]
+        return Control(throttle=0.6 if speed < 6.0 else 0.0, steer=0.0, brake=0.0)

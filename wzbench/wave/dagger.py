@@ -1,0 +1,241 @@
+"""`wzbench wave dagger`: frames from the states an agent itself reaches, labelled like every other frame.
+
+DAgger-style data aggregation (Ross et al. 2011): an agent drives the dataset's training layouts closed loop
+(the simulator of the benchmark, traffic on, the sim weather matching the frame condition's time of day);
+every `frame_dt` seconds its pose is kept. Each kept pose is then rendered and annotated exactly as a replay
+frame (wzbench.wave.generate.SequenceWorker.write_frames): lane and work-zone boundaries from the layout, the
+driving centre line = the route's trajectory option from the ego's place on it. So where the agent drifts off
+the option or stops in front of a taper, the frame teaches the way back.
+
+A rollout ends at the end of the option (minus the 32 m centre-line window), when the ego has stood still
+for `stuck_s` seconds, when it is more than `max_offset` m off the option, or after `max_s` seconds.
+
+Plan: the dataset's own layouts (wzbench.wave.generate.training_layout, same seeds, so the same train / val
+split), filtered by family; `rollouts` rollouts per layout, each under its own condition and seed. Sequence
+keys end in ``_a<r>`` (replays: ``_r<r>``). Each rollout's poses are written to ``rollouts/<key>.json``
+before its frames, so a rerun neither drives again nor rewrites finished frames (resume); the frames carry
+``metadata.source = "rollout:<agent>"``. Deterministic: the simulator and the agent are, for a seed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from wzbench import geometry as G
+from wzbench.scenarios import model as M
+from wzbench.wave import generate as GEN
+from wzbench.wave import schema as S
+from wzbench.wave.replay import END_MARGIN, Pose
+
+DT = 0.05  # simulator tick (s), as the runner
+STUCK_SPEED = 0.3  # m/s
+SIM_WEATHER = {"day": "clear_day", "dusk": "foggy_dusk", "night": "storm_night"}
+
+
+@dataclasses.dataclass(frozen=True)
+class RolloutConfig:
+    agent: str = "bfpp_cam"
+    families: tuple[str, ...] = M.FAMILIES
+    rollouts: int = 2
+    stuck_s: float = 3.0
+    max_s: float = 180.0
+    max_offset: float = 8.0
+    splits: tuple[str, ...] = ("train", "val")
+
+
+def sim_weather(condition: str) -> str:
+    """The benchmark weather id for a dataset condition (by its time of day)."""
+    return SIM_WEATHER[S.split_condition(condition)[0]]
+
+
+def build_plan(cfg: GEN.GenConfig, rc: RolloutConfig) -> list[GEN.Sequence]:
+    """One Sequence per (layout of a wanted family and split, rollout); n_frames is 0 until driven."""
+    from wzbench.agent import route_option
+
+    seqs = []
+    for k in range(cfg.layouts_per_town):
+        for town in cfg.towns:
+            split = GEN.split_of(town, k)
+            fams = GEN.town_families(town)
+            if split not in rc.splits or fams[k % len(fams)] not in rc.families:
+                continue
+            lay = GEN.training_layout(town, k, cfg.devices, cfg.seed)
+            opt = route_option(lay)
+            oi = [o.option_id for o in lay.trajectory_options].index(opt.option_id)
+            for r in range(rc.rollouts):
+                cond = cfg.conditions[(k * 4 + r * 5 + 3 + M.TOWNS.index(town)) % len(cfg.conditions)]
+                seed = int(np.random.SeedSequence([cfg.seed, M.TOWNS.index(town), k, 1000 + oi, r])
+                           .generate_state(1)[0])
+                seqs.append(GEN.Sequence(town, k, lay.family, lay.device_type, lay.seed, opt.option_id, opt.command,
+                                         r, cond, seed, split, 0, kind="a"))
+    return seqs
+
+
+def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, frame_dt: float,
+            rc: RolloutConfig) -> tuple[list[Pose], dict]:
+    """Drive `layout` with the agent; (poses every frame_dt s, info {end, seconds, hash, provenance})."""
+    from wzbench import sim
+    from wzbench.agent import make_route_plan, provenance_of, track_of, validate_sensors
+    from wzbench.runner.episode import TICK_HZ, _as_control, _single_threaded_torch
+    from wzbench.runner.observe import Observer
+
+    world = sim.compile(layout, seed, weather=weather_id)
+    plan = make_route_plan(layout.route.waypoints, layout.route.commands, map_lanes=layout.road.lanes)
+    _single_threaded_torch()
+    agent = spec.load_class()()
+    specs = validate_sensors(agent.sensors(), track_of(agent))
+    config = spec.config()
+    config.update(seed=seed, route_id=-1, weather_id=weather_id)
+    agent.setup(plan, config)
+    every = max(1, int(round(TICK_HZ / float(getattr(agent, "decision_hz", TICK_HZ) or TICK_HZ))))
+    frame_every = max(1, int(round(frame_dt / DT)))
+    observer = Observer(specs, world, layout, weather_id, seed)
+    pts = G.resample(next(o for o in layout.trajectory_options if o.option_id == option_id).points, 1.0)
+    total = G.cumulative_length(pts)[-1] - END_MARGIN
+    digest = hashlib.sha256()
+    poses: list[Pose] = []
+    still, tick, end = 0.0, 0, "time"
+    try:
+        from wzbench.control import Control
+
+        control = Control()
+        while tick * DT < rc.max_s:
+            ego = world.ego
+            _, s, lat, _ = G.project_points(pts, np.array([[ego.x, ego.y]]))
+            station, lateral = float(s[0]), float(lat[0])
+            if station >= total:
+                end = "option end"
+                break
+            if abs(lateral) > rc.max_offset:
+                end = "off the option"
+                break
+            if tick % every == 0:
+                obs = observer.observe(tick, tick * DT)
+                control = _as_control(agent.run_step(obs, tick * DT))
+            if tick % frame_every == 0:
+                poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
+                digest.update(np.array([ego.x, ego.y, ego.yaw, ego.speed], np.float64).tobytes())
+            world.step(control)
+            tick += 1
+            still = still + DT if world.ego.speed < STUCK_SPEED and tick * DT > 2.0 else 0.0
+            if still >= rc.stuck_s:
+                end = "stuck"
+                break
+        provenance = provenance_of(agent)
+    finally:
+        if hasattr(agent, "destroy"):
+            agent.destroy()
+        observer.close()
+    return poses, {"end": end, "seconds": round(tick * DT, 2), "hash": digest.hexdigest(),
+                   "provenance": provenance}
+
+
+def _pose_doc(p: Pose) -> list[float]:
+    return [p.x, p.y, p.yaw, p.speed, p.station, p.lateral]
+
+
+class RolloutWorker(GEN.SequenceWorker):
+    """A SequenceWorker whose poses come from an agent's rollout (cached in rollouts/<key>.json)."""
+
+    def __init__(self, cfg: GEN.GenConfig, out: Path, rc: RolloutConfig):
+        from wzbench.agent import resolve_agent
+
+        super().__init__(cfg, out)
+        self.rc = rc
+        self.spec = resolve_agent(rc.agent)
+        self.source = f"rollout:{rc.agent}"
+        (out / "rollouts").mkdir(parents=True, exist_ok=True)
+
+    def poses(self, seq: GEN.Sequence) -> list[Pose]:
+        path = self.out / "rollouts" / f"{seq.key}.json"
+        if path.exists():
+            return [Pose(*v) for v in json.loads(path.read_text())["poses"]]
+        poses, info = rollout(self._layout, self.spec, seq.option_id, sim_weather(seq.condition), seq.seed,
+                              self.cfg.frame_dt, self.rc)
+        doc = {"sequence": seq.key, "agent": self.rc.agent, "condition": seq.condition,
+               "sim_weather": sim_weather(seq.condition), "seed": seq.seed, **info,
+               "poses": [_pose_doc(p) for p in poses]}
+        GEN._atomic_bytes(path, json.dumps(doc, default=str).encode())
+        return poses
+
+    def run(self, seq: GEN.Sequence, frames=None) -> list[dict]:
+        self._load(seq)
+        poses = self.poses(seq)
+        todo = [i for i in range(len(poses))
+                if not (self.out / "annotations" / f"{seq.frame_name(i)}.json").exists()]
+        return self.write_frames(seq, poses, todo) if todo else []
+
+
+_WORKER: RolloutWorker | None = None
+
+
+def _init_worker(cfg: GEN.GenConfig, out: str, rc: RolloutConfig) -> None:
+    global _WORKER
+    import faulthandler
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    faulthandler.enable()
+    _WORKER = RolloutWorker(cfg, Path(out), rc)
+
+
+def _run_unit(seq: GEN.Sequence) -> list[dict]:
+    return _WORKER.run(seq)
+
+
+def generate(cfg: GEN.GenConfig, rc: RolloutConfig, out: str | Path, workers: int = 1,
+             progress: bool = True) -> dict:
+    """Drive, render and annotate every planned rollout into `out`; returns the manifest."""
+    import time
+
+    out = Path(out)
+    for sub in ("annotations", "rollouts") + (("images", "lidar", "raster") if cfg.sensors else ()):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    plan = build_plan(cfg, rc)
+    if not plan:
+        from wzbench.errors import InputError
+
+        raise InputError("--families", ",".join(rc.families), "no dataset layout of these families and splits")
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(plan), desc="wave dagger", unit="rollout")
+    written = 0
+
+    def on_done(recs: list[dict]) -> None:
+        nonlocal written
+        written += len(recs)
+        if bar is not None:
+            bar.update(1)
+
+    t0 = time.perf_counter()
+    if workers <= 1:
+        _init_worker(cfg, str(out), rc)
+        try:
+            for seq in plan:
+                on_done(_run_unit(seq))
+        finally:
+            _WORKER.close()
+    else:
+        GEN.run_parallel(_run_unit, plan, workers, on_done, _init_worker, (cfg, str(out), rc))
+    if bar is not None:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    driven, ends = [], {}
+    for seq in plan:
+        doc = json.loads((out / "rollouts" / f"{seq.key}.json").read_text())
+        driven.append(dataclasses.replace(seq, n_frames=len(doc["poses"])))
+        ends[doc["end"]] = ends.get(doc["end"], 0) + 1
+    chosen = {i: list(range(s.n_frames)) for i, s in enumerate(driven)}
+    manifest = GEN.write_manifest(out, cfg, driven, chosen, None)
+    manifest["rollouts"] = {**{k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(rc).items()},
+                            "sequences": len(plan), "ends": dict(sorted(ends.items()))}
+    manifest["run"] = {"frames_written": written, "seconds": round(seconds, 1), "workers": workers}
+    GEN._atomic_bytes(out / "manifest.json", json.dumps(manifest, indent=1).encode())
+    return manifest
