@@ -74,8 +74,23 @@ def test_the_expert_stays_on_its_option_to_the_end(tmp_path):
     assert max(abs(p[5]) for p in doc["poses"]) < 0.5
 
 
+def test_the_expert_relieves_a_stuck_agent_and_the_rollout_goes_on(tmp_path):
+    stop = STRAIGHT.replace("StraightAgent", "StopAgent")
+    docs = {}
+    for n in (0, 2):
+        rc = RolloutConfig(agent=stop, families=("merge_detour_return",), rollouts=1, takeovers=n, takeover_s=4.0)
+        generate(CFG, rc, tmp_path / str(n), workers=1, progress=False)
+        docs[n] = json.loads(next((tmp_path / str(n) / "rollouts").glob("*.json")).read_text())
+    assert docs[0]["end"] == docs[2]["end"] == "stuck" and docs[0]["expert_frames"] == []
+    alone, mixed = np.array(docs[0]["poses"]), np.array(docs[2]["poses"])
+    assert len(mixed) > len(alone) and np.array_equal(mixed[:len(alone) - 1], alone[:-1])
+    ex = docs[2]["expert_frames"]
+    assert len(ex) >= 15 and mixed[ex, 3].max() > 1.0  # the expert drove
+    assert mixed[:, 4].max() > alone[:, 4].max() + 10.0  # and got further along the option
+
+
 @pytest.mark.parametrize("argv", [["--families", "slalom"], ["--agent", "nosuch"], ["--rollouts", "0"],
-                                  ["--splits", "test"], ["--stuck-s", "0"]])
+                                  ["--splits", "test"], ["--stuck-s", "0"], ["--takeovers", "-1"]])
 def test_cli_bad_input_exit_2(tmp_path, argv, capsys):
     rc = main(["wave", "dagger", "--out", str(tmp_path / "o"), "--no-sensors", *argv])
     assert rc == 2

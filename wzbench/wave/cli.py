@@ -65,6 +65,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     d.add_argument("--rollouts", type=int, default=2, help="rollouts per layout, each its own condition (default 2)")
     d.add_argument("--stuck-s", type=float, default=3.0, help="end a rollout after this long standing (default 3)")
     d.add_argument("--max-s", type=float, default=180.0, help="longest rollout in simulated seconds (default 180)")
+    d.add_argument("--takeovers", type=int, default=0,
+                   help="times the privileged expert relieves a stuck agent before a rollout ends (default 0)")
+    d.add_argument("--takeover-s", type=float, default=5.0, help="seconds the expert drives per takeover (default 5)")
     _add_frame_args(d)
     d.set_defaults(func=cmd_dagger)
     o = sub.add_parser("overlay", help="draw annotations over camera images and a LiDAR bird's-eye view")
@@ -144,13 +147,16 @@ def cmd_dagger(args) -> int:
     from wzbench.wave.generate import WorkerDied
 
     cfg = _gen_config(args)
-    for name in ("stuck_s", "max_s"):
+    if args.takeovers < 0:
+        raise InputError("--takeovers", "value", f"must be >= 0, got {args.takeovers}")
+    for name in ("stuck_s", "max_s", "takeover_s"):
         if not getattr(args, name) > 0:
             raise InputError(f"--{name.replace('_', '-')}", "value", f"must be > 0, got {getattr(args, name)}")
     splits = _list_arg(args.splits, ("train", "val", "ood"), "--splits")
     resolve_agent(args.agent)  # a bad name fails here, before any worker starts
     rc = RolloutConfig(agent=args.agent, families=_list_arg(args.families, M.FAMILIES, "--families"),
-                       rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits)
+                       rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits,
+                       takeovers=args.takeovers, takeover_s=args.takeover_s)
     try:
         m = generate(cfg, rc, args.out, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:

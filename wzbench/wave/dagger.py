@@ -8,7 +8,9 @@ driving centre line = the route's trajectory option from the ego's place on it. 
 the option or stops in front of a taper, the frame teaches the way back.
 
 A rollout ends at the end of the option (minus the 32 m centre-line window), when the ego has stood still
-for `stuck_s` seconds, when it is more than `max_offset` m off the option, or after `max_s` seconds.
+for `stuck_s` seconds, when it is more than `max_offset` m off the option, or after `max_s` seconds. With
+`takeovers` > 0 a stuck agent is first relieved by the privileged expert for `takeover_s` seconds (that many
+times), so the states past its first failure are reached as well (DAgger's mixture policy).
 
 Plan: the dataset's own layouts (wzbench.wave.generate.training_layout, same seeds, so the same train / val
 split), filtered by family; `rollouts` rollouts per layout, each under its own condition and seed. Sequence
@@ -46,6 +48,8 @@ class RolloutConfig:
     max_s: float = 180.0
     max_offset: float = 8.0
     splits: tuple[str, ...] = ("train", "val")
+    takeovers: int = 0  # times the expert takes over from a stuck agent, for takeover_s each, before it ends
+    takeover_s: float = 5.0
 
 
 def sim_weather(condition: str) -> str:
@@ -78,32 +82,26 @@ def build_plan(cfg: GEN.GenConfig, rc: RolloutConfig) -> list[GEN.Sequence]:
 
 def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, frame_dt: float,
             rc: RolloutConfig) -> tuple[list[Pose], dict]:
-    """Drive `layout` with the agent; (poses every frame_dt s, info {end, seconds, hash, provenance})."""
+    """Drive `layout` with the agent; (poses every frame_dt s, info {end, seconds, expert_frames, hash,
+    provenance}). With rc.takeovers, a stuck agent is relieved by the privileged expert (registry `expert`) for
+    rc.takeover_s seconds, up to rc.takeovers times (a mixture policy, as DAgger's beta), so the states after
+    the first failure are reached too; the agent keeps being called meanwhile, its controls unused."""
     from wzbench import sim
-    from wzbench.agent import make_route_plan, provenance_of, track_of, validate_sensors
-    from wzbench.runner.episode import TICK_HZ, _as_control, _single_threaded_torch
-    from wzbench.runner.observe import Observer
+    from wzbench.agent import make_route_plan, provenance_of, resolve_agent
 
     world = sim.compile(layout, seed, weather=weather_id)
     plan = make_route_plan(layout.route.waypoints, layout.route.commands, map_lanes=layout.road.lanes)
-    _single_threaded_torch()
-    agent = spec.load_class()()
-    specs = validate_sensors(agent.sensors(), track_of(agent))
-    config = spec.config()
-    config.update(seed=seed, route_id=-1, weather_id=weather_id)
-    agent.setup(plan, config)
-    every = max(1, int(round(TICK_HZ / float(getattr(agent, "decision_hz", TICK_HZ) or TICK_HZ))))
+    agent = _Driver(spec, world, layout, plan, weather_id, seed)
+    expert = _Driver(resolve_agent("expert"), world, layout, plan, weather_id, seed) if rc.takeovers else None
     frame_every = max(1, int(round(frame_dt / DT)))
-    observer = Observer(specs, world, layout, weather_id, seed)
     pts = G.resample(next(o for o in layout.trajectory_options if o.option_id == option_id).points, 1.0)
     total = G.cumulative_length(pts)[-1] - END_MARGIN
     digest = hashlib.sha256()
     poses: list[Pose] = []
+    by_expert: list[int] = []
     still, tick, end = 0.0, 0, "time"
+    takeovers, expert_until = rc.takeovers, -1.0
     try:
-        from wzbench.control import Control
-
-        control = Control()
         while tick * DT < rc.max_s:
             ego = world.ego
             _, s, lat, _ = G.project_points(pts, np.array([[ego.x, ego.y]]))
@@ -114,25 +112,64 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
             if abs(lateral) > rc.max_offset:
                 end = "off the option"
                 break
-            if tick % every == 0:
-                obs = observer.observe(tick, tick * DT)
-                control = _as_control(agent.run_step(obs, tick * DT))
+            expert_driving = tick * DT < expert_until
+            control = agent.step(tick)
+            if expert_driving:
+                control = expert.step(tick)
             if tick % frame_every == 0:
+                if expert_driving:
+                    by_expert.append(len(poses))
                 poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
                 digest.update(np.array([ego.x, ego.y, ego.yaw, ego.speed], np.float64).tobytes())
             world.step(control)
             tick += 1
             still = still + DT if world.ego.speed < STUCK_SPEED and tick * DT > 2.0 else 0.0
-            if still >= rc.stuck_s:
-                end = "stuck"
-                break
-        provenance = provenance_of(agent)
+            if still >= rc.stuck_s and tick * DT >= expert_until:
+                if not takeovers:
+                    end = "stuck"
+                    break
+                takeovers -= 1
+                expert_until, still = tick * DT + rc.takeover_s, 0.0
+        provenance = provenance_of(agent.agent)
     finally:
-        if hasattr(agent, "destroy"):
-            agent.destroy()
-        observer.close()
-    return poses, {"end": end, "seconds": round(tick * DT, 2), "hash": digest.hexdigest(),
-                   "provenance": provenance}
+        agent.close()
+        if expert is not None:
+            expert.close()
+    return poses, {"end": end, "seconds": round(tick * DT, 2), "expert_frames": by_expert,
+                   "hash": digest.hexdigest(), "provenance": provenance}
+
+
+class _Driver:
+    """An agent set up on a world as the runner does (sensors, plan, config), stepped at its decision rate."""
+
+    def __init__(self, spec, world, layout, plan, weather_id: str, seed: int):
+        from wzbench.agent import track_of, validate_sensors
+        from wzbench.control import Control
+        from wzbench.runner.episode import TICK_HZ, _single_threaded_torch
+        from wzbench.runner.observe import Observer
+
+        _single_threaded_torch()
+        self.agent = spec.load_class()()
+        specs = validate_sensors(self.agent.sensors(), track_of(self.agent))
+        config = spec.config()
+        config.update(seed=seed, route_id=-1, weather_id=weather_id)
+        self.agent.setup(plan, config)
+        hz = float(getattr(self.agent, "decision_hz", TICK_HZ) or TICK_HZ)
+        self.every = max(1, int(round(TICK_HZ / hz)))
+        self.observer = Observer(specs, world, layout, weather_id, seed)
+        self.control = Control()
+
+    def step(self, tick: int):
+        from wzbench.runner.episode import _as_control
+
+        if tick % self.every == 0:
+            self.control = _as_control(self.agent.run_step(self.observer.observe(tick, tick * DT), tick * DT))
+        return self.control
+
+    def close(self) -> None:
+        if hasattr(self.agent, "destroy"):
+            self.agent.destroy()
+        self.observer.close()
 
 
 def _pose_doc(p: Pose) -> list[float]:
