@@ -2,6 +2,7 @@
 training on several dataset folders (ConcatWave)."""
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from wzbench.cli import main
+from wzbench.errors import InputError
 from wzbench.wave import schema as S
 from wzbench.wave.dagger import RolloutConfig, build_plan, generate
 from wzbench.wave.generate import GenConfig
@@ -38,7 +40,7 @@ def test_plan_keeps_the_dataset_layouts_of_the_asked_families_and_splits():
 
 def test_frames_follow_the_agent_and_their_centre_line_leads_back_to_the_option(tmp_path):
     m = generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
-    (roll,) = list((tmp_path / "a" / "rollouts").glob("*.json"))
+    (roll,) = list((tmp_path / "a" / "rollouts").glob("*_a[0-9].json"))
     doc = json.loads(roll.read_text())
     assert m["frames"] == len(doc["poses"]) > 20 and m["rollouts"]["sequences"] == 1
     anns = [json.loads(v) for v in read_all(tmp_path / "a").values()]
@@ -57,7 +59,7 @@ def test_rollouts_are_deterministic_and_a_rerun_resumes(tmp_path):
     generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
     generate(CFG, RC, tmp_path / "b", workers=1, progress=False)
     assert read_all(tmp_path / "a") == read_all(tmp_path / "b")
-    ra, rb = (json.loads(next((tmp_path / d / "rollouts").glob("*.json")).read_text()) for d in "ab")
+    ra, rb = (json.loads(next((tmp_path / d / "rollouts").glob("*_a[0-9].json")).read_text()) for d in "ab")
     assert ra["hash"] == rb["hash"] and ra["poses"] == rb["poses"]
     first = next((tmp_path / "a" / "annotations").glob("*.json"))
     first.unlink()
@@ -66,10 +68,25 @@ def test_rollouts_are_deterministic_and_a_rerun_resumes(tmp_path):
     assert read_all(tmp_path / "a") == read_all(tmp_path / "b")
 
 
+def test_a_folder_driven_by_another_agent_or_rule_is_refused(tmp_path, monkeypatch, capsys):
+    generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
+    for rc in (dataclasses.replace(RC, agent="expert"), dataclasses.replace(RC, stuck_s=5.0)):
+        with pytest.raises(InputError, match="driven otherwise"):
+            generate(CFG, rc, tmp_path / "a", workers=1, progress=False)
+    weights = tmp_path / "w.pt"
+    weights.write_bytes(b"other weights")
+    monkeypatch.setenv("WZBENCH_BFPP_CAMERA_WEIGHTS", str(weights))
+    with pytest.raises(InputError, match="weights_env"):
+        generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
+    monkeypatch.delenv("WZBENCH_BFPP_CAMERA_WEIGHTS")
+    more = dataclasses.replace(RC, rollouts=2)  # more rollouts of the same driver: allowed, the first reused
+    assert generate(CFG, more, tmp_path / "a", workers=1, progress=False)["rollouts"]["sequences"] == 2
+
+
 def test_the_expert_stays_on_its_option_to_the_end(tmp_path):
     rc = RolloutConfig(agent="expert", families=("merge_detour_return",), rollouts=1)
     generate(CFG, rc, tmp_path / "e", workers=1, progress=False)
-    doc = json.loads(next((tmp_path / "e" / "rollouts").glob("*.json")).read_text())
+    doc = json.loads(next((tmp_path / "e" / "rollouts").glob("*_a[0-9].json")).read_text())
     assert doc["end"] == "option end"
     assert max(abs(p[5]) for p in doc["poses"]) < 0.5
 
@@ -80,7 +97,7 @@ def test_the_expert_relieves_a_stuck_agent_and_the_rollout_goes_on(tmp_path):
     for n in (0, 2):
         rc = RolloutConfig(agent=stop, families=("merge_detour_return",), rollouts=1, takeovers=n, takeover_s=4.0)
         generate(CFG, rc, tmp_path / str(n), workers=1, progress=False)
-        docs[n] = json.loads(next((tmp_path / str(n) / "rollouts").glob("*.json")).read_text())
+        docs[n] = json.loads(next((tmp_path / str(n) / "rollouts").glob("*_a[0-9].json")).read_text())
     assert docs[0]["end"] == docs[2]["end"] == "stuck" and docs[0]["expert_frames"] == []
     alone, mixed = np.array(docs[0]["poses"]), np.array(docs[2]["poses"])
     assert len(mixed) > len(alone) and np.array_equal(mixed[:len(alone) - 1], alone[:-1])

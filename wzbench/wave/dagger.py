@@ -172,6 +172,35 @@ class _Driver:
         self.observer.close()
 
 
+def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
+    """What decides a rollout's poses besides its seed: the agent, its weights files named by WZBENCH_*_WEIGHTS
+    (sha256), the rollout rules and the frame rate. A folder's rollouts must all share it."""
+    import os
+
+    weights = {}
+    for key in sorted(k for k in os.environ if k.startswith("WZBENCH_") and k.endswith("_WEIGHTS")):
+        path = Path(os.environ[key])
+        weights[key] = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else str(path)
+    return {"agent": rc.agent, "weights_env": weights, "stuck_s": rc.stuck_s, "max_s": rc.max_s,
+            "max_offset": rc.max_offset, "takeovers": rc.takeovers, "takeover_s": rc.takeover_s,
+            "frame_dt": cfg.frame_dt}
+
+
+def check_identity(out: Path, identity: dict) -> None:
+    """Record the driver identity in OUT/rollouts/driver.json, or refuse (one line) a folder driven otherwise."""
+    from wzbench.errors import InputError
+
+    path = out / "rollouts" / "driver.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old != identity:
+            diff = ", ".join(f"{k}: {old.get(k)!r} -> {v!r}" for k, v in identity.items() if old.get(k) != v)
+            raise InputError(str(path), "driver", f"this folder's rollouts were driven otherwise ({diff}); "
+                                                  "use a new --out")
+        return
+    GEN._atomic_bytes(path, json.dumps(identity, indent=1).encode())
+
+
 def _pose_doc(p: Pose) -> list[float]:
     return [p.x, p.y, p.yaw, p.speed, p.station, p.lateral]
 
@@ -213,12 +242,17 @@ _WORKER: RolloutWorker | None = None
 
 def _init_worker(cfg: GEN.GenConfig, out: str, rc: RolloutConfig) -> None:
     global _WORKER
-    import faulthandler
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    faulthandler.enable()
     _WORKER = RolloutWorker(cfg, Path(out), rc)
+
+
+def _init_pool_worker(cfg: GEN.GenConfig, out: str, rc: RolloutConfig) -> None:
+    import faulthandler
+
+    faulthandler.enable()  # a crash in native code (the GL driver) prints the worker's Python stack to stderr
+    _init_worker(cfg, out, rc)
 
 
 def _run_unit(seq: GEN.Sequence) -> list[dict]:
@@ -233,6 +267,7 @@ def generate(cfg: GEN.GenConfig, rc: RolloutConfig, out: str | Path, workers: in
     out = Path(out)
     for sub in ("annotations", "rollouts") + (("images", "lidar", "raster") if cfg.sensors else ()):
         (out / sub).mkdir(parents=True, exist_ok=True)
+    check_identity(out, driver_identity(cfg, rc))
     plan = build_plan(cfg, rc)
     if not plan:
         from wzbench.errors import InputError
@@ -260,7 +295,7 @@ def generate(cfg: GEN.GenConfig, rc: RolloutConfig, out: str | Path, workers: in
         finally:
             _WORKER.close()
     else:
-        GEN.run_parallel(_run_unit, plan, workers, on_done, _init_worker, (cfg, str(out), rc))
+        GEN.run_parallel(_run_unit, plan, workers, on_done, _init_pool_worker, (cfg, str(out), rc))
     if bar is not None:
         bar.close()
     seconds = time.perf_counter() - t0
