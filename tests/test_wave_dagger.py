@@ -81,6 +81,15 @@ def test_a_folder_driven_by_another_agent_or_rule_is_refused(tmp_path, monkeypat
     monkeypatch.delenv("WZBENCH_BFPP_CAMERA_WEIGHTS")
     more = dataclasses.replace(RC, rollouts=2)  # more rollouts of the same driver: allowed, the first reused
     assert generate(CFG, more, tmp_path / "a", workers=1, progress=False)["rollouts"]["sequences"] == 2
+    # a later run with other families adds to the folder: its manifest and splits still list every frame
+    n_before = json.loads((tmp_path / "a" / "manifest.json").read_text())["frames"]
+    cfg = dataclasses.replace(CFG, layouts_per_town=2)  # town01 layout 1 is an open-lane layout
+    m = generate(cfg, dataclasses.replace(RC, families=("open_lane_straight",), rollouts=1), tmp_path / "a",
+                 workers=1, progress=False)
+    assert m["rollouts"]["sequences"] == 1 and m["frames"] > n_before
+    assert set(m["counts"]["family"]) == {"merge_detour_return", "open_lane_straight"}
+    frames = json.loads((tmp_path / "a" / "splits.json").read_text())["frames"]
+    assert sum(map(len, frames.values())) == m["frames"] == len(read_all(tmp_path / "a"))
 
 
 def test_the_expert_stays_on_its_option_to_the_end(tmp_path):

@@ -223,7 +223,7 @@ class RolloutWorker(GEN.SequenceWorker):
             return [Pose(*v) for v in json.loads(path.read_text())["poses"]]
         poses, info = rollout(self._layout, self.spec, seq.option_id, sim_weather(seq.condition), seq.seed,
                               self.cfg.frame_dt, self.rc)
-        doc = {"sequence": seq.key, "agent": self.rc.agent, "condition": seq.condition,
+        doc = {"sequence": seq.key, "plan": dataclasses.asdict(seq), "agent": self.rc.agent, "condition": seq.condition,
                "sim_weather": sim_weather(seq.condition), "seed": seq.seed, **info,
                "poses": [_pose_doc(p) for p in poses]}
         GEN._atomic_bytes(path, json.dumps(doc, default=str).encode())
@@ -257,6 +257,19 @@ def _init_pool_worker(cfg: GEN.GenConfig, out: str, rc: RolloutConfig) -> None:
 
 def _run_unit(seq: GEN.Sequence) -> list[dict]:
     return _WORKER.run(seq)
+
+
+def _earlier_sequences(out: Path, planned: set[str]) -> list[GEN.Sequence]:
+    """Sequences driven into `out` by earlier runs with other --families / --splits / --rollouts, so the
+    manifest and splits.json list every frame of the folder, not only this run's."""
+    seqs = []
+    for path in sorted((out / "rollouts").glob("*.json")):
+        if path.name == "driver.json" or path.stem in planned:
+            continue
+        doc = json.loads(path.read_text())
+        if "plan" in doc:
+            seqs.append(GEN.Sequence(**doc["plan"]))
+    return seqs
 
 
 def generate(cfg: GEN.GenConfig, rc: RolloutConfig, out: str | Path, workers: int = 1,
@@ -300,7 +313,7 @@ def generate(cfg: GEN.GenConfig, rc: RolloutConfig, out: str | Path, workers: in
         bar.close()
     seconds = time.perf_counter() - t0
     driven, ends = [], {}
-    for seq in plan:
+    for seq in plan + _earlier_sequences(out, {s.key for s in plan}):
         doc = json.loads((out / "rollouts" / f"{seq.key}.json").read_text())
         driven.append(dataclasses.replace(seq, n_frames=len(doc["poses"])))
         ends[doc["end"]] = ends.get(doc["end"], 0) + 1
