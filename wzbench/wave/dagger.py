@@ -174,7 +174,9 @@ class _Driver:
 
 def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
     """What decides a rollout's poses besides its seed: the agent, its weights files named by WZBENCH_*_WEIGHTS
-    (sha256), the rollout rules and the frame rate. A folder's rollouts must all share it."""
+    (sha256), the rollout rules and the frame rate. A folder's rollouts must all share it. Files an agent
+    loads by itself (a registry agent's shipped weights) are not part of it: each rollout file records them
+    (`provenance`, with their sha256), so check those before extending a folder after the weights changed."""
     import os
 
     weights = {}
@@ -217,10 +219,16 @@ class RolloutWorker(GEN.SequenceWorker):
         self.source = f"rollout:{rc.agent}"
         (out / "rollouts").mkdir(parents=True, exist_ok=True)
 
-    def poses(self, seq: GEN.Sequence) -> list[Pose]:
+    def _cached(self, seq: GEN.Sequence) -> list[Pose] | None:
         path = self.out / "rollouts" / f"{seq.key}.json"
-        if path.exists():
-            return [Pose(*v) for v in json.loads(path.read_text())["poses"]]
+        return [Pose(*v) for v in json.loads(path.read_text())["poses"]] if path.exists() else None
+
+    def poses(self, seq: GEN.Sequence) -> list[Pose]:
+        """The rollout's poses: read back from rollouts/<key>.json, else driven now and written there."""
+        cached = self._cached(seq)
+        if cached is not None:
+            return cached
+        path = self.out / "rollouts" / f"{seq.key}.json"
         poses, info = rollout(self._layout, self.spec, seq.option_id, sim_weather(seq.condition), seq.seed,
                               self.cfg.frame_dt, self.rc)
         doc = {"sequence": seq.key, "plan": dataclasses.asdict(seq), "agent": self.rc.agent, "condition": seq.condition,
@@ -230,11 +238,17 @@ class RolloutWorker(GEN.SequenceWorker):
         return poses
 
     def run(self, seq: GEN.Sequence, frames=None) -> list[dict]:
+        def todo(poses):
+            return [i for i in range(len(poses))
+                    if not (self.out / "annotations" / f"{seq.frame_name(i)}.json").exists()]
+
+        cached = self._cached(seq)
+        if cached is not None and not todo(cached):
+            return []  # finished: no layout, sensor rig or agent is set up
         self._load(seq)
         poses = self.poses(seq)
-        todo = [i for i in range(len(poses))
-                if not (self.out / "annotations" / f"{seq.frame_name(i)}.json").exists()]
-        return self.write_frames(seq, poses, todo) if todo else []
+        missing = todo(poses)
+        return self.write_frames(seq, poses, missing) if missing else []
 
 
 _WORKER: RolloutWorker | None = None
