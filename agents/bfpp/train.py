@@ -269,18 +269,15 @@ def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
         raise InputError("--data", repr(data), "expected a dataset folder or a comma list of them")
     limit = limit if limit is not None and limit > 0 else None
     res = (cfg.image_width, cfg.image_height)
-    if len(roots) == 1:
-        train_ds = spread_dataset(roots[0], "train", limit, cfg)
-    else:
-        parts = [WaveDataset(r, "train", resolution=res, raster=cfg.use_lidar) for r in roots]
-        keep = set(spread_indices(sum(len(p) for p in parts), limit))
-        subsets, start = [], 0
-        for r, part in zip(roots, parts):
-            names = [n for j, n in enumerate(part.names) if start + j in keep]
-            start += len(part)
-            if names:
-                subsets.append(WaveDataset(r, resolution=res, raster=cfg.use_lidar, names=names))
-        train_ds = ConcatWave(subsets)
+    parts = [WaveDataset(r, "train", resolution=res, raster=cfg.use_lidar) for r in roots]
+    keep = set(spread_indices(sum(len(p) for p in parts), limit))  # spread over the folders together
+    subsets, start = [], 0
+    for r, part in zip(roots, parts):
+        names = [n for j, n in enumerate(part.names) if start + j in keep]
+        start += len(part)
+        if names:
+            subsets.append(WaveDataset(r, resolution=res, raster=cfg.use_lidar, names=names))
+    train_ds = subsets[0] if len(subsets) == 1 else ConcatWave(subsets)
     return train_ds, WaveDataset(roots[0], "val", resolution=res, raster=cfg.use_lidar)
 
 

@@ -223,30 +223,32 @@ class RolloutWorker(GEN.SequenceWorker):
         path = self.out / "rollouts" / f"{seq.key}.json"
         return [Pose(*v) for v in json.loads(path.read_text())["poses"]] if path.exists() else None
 
-    def poses(self, seq: GEN.Sequence) -> list[Pose]:
-        """The rollout's poses: read back from rollouts/<key>.json, else driven now and written there."""
-        cached = self._cached(seq)
-        if cached is not None:
-            return cached
-        path = self.out / "rollouts" / f"{seq.key}.json"
+    def _drive(self, seq: GEN.Sequence) -> list[Pose]:
+        """Drive the rollout now (its layout loaded) and write its poses to rollouts/<key>.json."""
         poses, info = rollout(self._layout, self.spec, seq.option_id, sim_weather(seq.condition), seq.seed,
                               self.cfg.frame_dt, self.rc)
         doc = {"sequence": seq.key, "plan": dataclasses.asdict(seq), "agent": self.rc.agent, "condition": seq.condition,
                "sim_weather": sim_weather(seq.condition), "seed": seq.seed, **info,
                "poses": [_pose_doc(p) for p in poses]}
-        GEN._atomic_bytes(path, json.dumps(doc, default=str).encode())
+        GEN._atomic_bytes(self.out / "rollouts" / f"{seq.key}.json", json.dumps(doc, default=str).encode())
         return poses
+
+    def poses(self, seq: GEN.Sequence) -> list[Pose]:
+        """The rollout's poses: read back from rollouts/<key>.json, else driven now and written there."""
+        cached = self._cached(seq)
+        return cached if cached is not None else self._drive(seq)
 
     def run(self, seq: GEN.Sequence, frames=None) -> list[dict]:
         def todo(poses):
             return [i for i in range(len(poses))
                     if not (self.out / "annotations" / f"{seq.frame_name(i)}.json").exists()]
 
-        cached = self._cached(seq)
-        if cached is not None and not todo(cached):
+        poses = self._cached(seq)
+        if poses is not None and not todo(poses):
             return []  # finished: no layout, sensor rig or agent is set up
         self._load(seq)
-        poses = self.poses(seq)
+        if poses is None:
+            poses = self._drive(seq)
         missing = todo(poses)
         return self.write_frames(seq, poses, missing) if missing else []
 
