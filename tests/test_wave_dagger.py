@@ -115,8 +115,25 @@ def test_the_expert_relieves_a_stuck_agent_and_the_rollout_goes_on(tmp_path):
     assert mixed[:, 4].max() > alone[:, 4].max() + 10.0  # and got further along the option
 
 
+def test_a_stop_keeps_one_frame_and_the_trajectory_hash_every_pose(tmp_path):
+    stop = STRAIGHT.replace("StraightAgent", "StopAgent")
+    docs = {}
+    for n in (0, 1):
+        rc = RolloutConfig(agent=stop, families=("merge_detour_return",), rollouts=1, still_frames=n)
+        generate(CFG, rc, tmp_path / str(n), workers=1, progress=False)
+        docs[n] = json.loads(next((tmp_path / str(n) / "rollouts").glob("*_a[0-9].json")).read_text())
+    every, kept = docs[0]["poses"], docs[1]["poses"]
+    standing = [p[3] < 0.3 for p in kept]
+    assert sum(p[3] < 0.3 for p in every) >= 5  # the stop agent stands for the 3 s before the rollout ends
+    assert not any(a and b for a, b in zip(standing[:-1], standing[1:]))  # one frame per spell of standing
+    rest = iter(every)
+    assert all(p in rest for p in kept) and len(kept) < len(every)  # a subsequence of the same drive
+    assert docs[0]["hash"] == docs[1]["hash"]  # the same drive
+
+
 @pytest.mark.parametrize("argv", [["--families", "slalom"], ["--agent", "nosuch"], ["--rollouts", "0"],
-                                  ["--splits", "test"], ["--stuck-s", "0"], ["--takeovers", "-1"]])
+                                  ["--splits", "test"], ["--stuck-s", "0"], ["--takeovers", "-1"],
+                                  ["--still-frames", "-1"]])
 def test_cli_bad_input_exit_2(tmp_path, argv, capsys):
     rc = main(["wave", "dagger", "--out", str(tmp_path / "o"), "--no-sensors", *argv])
     assert rc == 2

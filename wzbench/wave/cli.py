@@ -68,6 +68,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     d.add_argument("--takeovers", type=int, default=0,
                    help="times the privileged expert relieves a stuck agent before a rollout ends (default 0)")
     d.add_argument("--takeover-s", type=float, default=5.0, help="seconds the expert drives per takeover (default 5)")
+    d.add_argument("--still-frames", type=int, default=1,
+                   help="frames kept per spell of standing still, 0 = all (default 1)")
     _add_frame_args(d)
     d.set_defaults(func=cmd_dagger)
     o = sub.add_parser("overlay", help="draw annotations over camera images and a LiDAR bird's-eye view")
@@ -147,8 +149,9 @@ def cmd_dagger(args) -> int:
     from wzbench.wave.generate import WorkerDied
 
     cfg = _gen_config(args)
-    if args.takeovers < 0:
-        raise InputError("--takeovers", "value", f"must be >= 0, got {args.takeovers}")
+    for name in ("takeovers", "still_frames"):
+        if getattr(args, name) < 0:
+            raise InputError(f"--{name.replace('_', '-')}", "value", f"must be >= 0, got {getattr(args, name)}")
     for name in ("stuck_s", "max_s", "takeover_s"):
         if not getattr(args, name) > 0:
             raise InputError(f"--{name.replace('_', '-')}", "value", f"must be > 0, got {getattr(args, name)}")
@@ -156,7 +159,7 @@ def cmd_dagger(args) -> int:
     resolve_agent(args.agent)  # a bad name fails here, before any worker starts
     rc = RolloutConfig(agent=args.agent, families=_list_arg(args.families, M.FAMILIES, "--families"),
                        rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits,
-                       takeovers=args.takeovers, takeover_s=args.takeover_s)
+                       takeovers=args.takeovers, takeover_s=args.takeover_s, still_frames=args.still_frames)
     try:
         m = generate(cfg, rc, args.out, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:

@@ -10,7 +10,9 @@ the option or stops in front of a taper, the frame teaches the way back.
 A rollout ends at the end of the option (minus the 32 m centre-line window), when the ego has stood still
 for `stuck_s` seconds, when it is more than `max_offset` m off the option, or after `max_s` seconds. With
 `takeovers` > 0 a stuck agent is first relieved by the privileged expert for `takeover_s` seconds (that many
-times), so the states past its first failure are reached as well (DAgger's mixture policy).
+times), so the states past its first failure are reached as well (DAgger's mixture policy). Of each spell of
+standing still only the first `still_frames` poses are kept (default 1): a stuck agent would otherwise leave
+~8 copies of one view per stop, over-weighting it in training (the trajectory hash still covers every pose).
 
 Plan: the dataset's own layouts (wzbench.wave.generate.training_layout, same seeds, so the same train / val
 split), filtered by family; `rollouts` rollouts per layout, each under its own condition and seed. Sequence
@@ -50,6 +52,7 @@ class RolloutConfig:
     splits: tuple[str, ...] = ("train", "val")
     takeovers: int = 0  # times the expert takes over from a stuck agent, for takeover_s each, before it ends
     takeover_s: float = 5.0
+    still_frames: int = 1  # frames kept per spell of standing still (0: all); the rest repeat one view
 
 
 def sim_weather(condition: str) -> str:
@@ -100,6 +103,7 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
     poses: list[Pose] = []
     by_expert: list[int] = []
     still, tick, end = 0.0, 0, "time"
+    standing = 0  # consecutive frame instants standing still
     takeovers, expert_until = rc.takeovers, -1.0
     try:
         while tick * DT < rc.max_s:
@@ -117,9 +121,11 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
             if expert_driving:
                 control = expert.step(tick)
             if tick % frame_every == 0:
-                if expert_driving:
-                    by_expert.append(len(poses))
-                poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
+                standing = standing + 1 if ego.speed < STUCK_SPEED else 0
+                if not rc.still_frames or standing <= rc.still_frames:
+                    if expert_driving:
+                        by_expert.append(len(poses))
+                    poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
                 digest.update(np.array([ego.x, ego.y, ego.yaw, ego.speed], np.float64).tobytes())
             world.step(control)
             tick += 1
@@ -185,7 +191,7 @@ def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
         weights[key] = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else str(path)
     return {"agent": rc.agent, "weights_env": weights, "stuck_s": rc.stuck_s, "max_s": rc.max_s,
             "max_offset": rc.max_offset, "takeovers": rc.takeovers, "takeover_s": rc.takeover_s,
-            "frame_dt": cfg.frame_dt}
+            "still_frames": rc.still_frames, "frame_dt": cfg.frame_dt}
 
 
 def check_identity(out: Path, identity: dict) -> None:
