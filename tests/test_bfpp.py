@@ -123,6 +123,38 @@ def test_quality_objectness_target_scores_the_match():
     assert lb["obj"] != lq["obj"] and all(lb[k] == lq[k] for k in ("point", "vis", "range", "ref"))
 
 
+def test_objectness_in_the_matching_cost_prefers_the_confident_duplicate():
+    """Two queries draw the same curve (0.1 m apart): by distance alone the nearer one is matched; with
+    match_objectness w the cost is distance - w x objectness, so the confident one is, and the reported cost
+    stays the distance."""
+    a = anchor_distances()
+    pred = torch.stack([1.6 + 0 * a, 1.8 + 0 * a, -5.0 + 0 * a])
+    gt = {"y": torch.stack([1.65 + 0 * a]), "vis": torch.ones(1, 38)}
+    logits = torch.tensor([-2.0, 2.0, 3.0])  # objectness 0.12, 0.88, 0.95
+    assert match(pred, gt)[0].tolist() == [0]
+    assert match(pred, gt, obj_logits=logits)[0].tolist() == [0]  # weight 0: the logits are not read
+    rows, cols, c = match(pred, gt, with_cost=True, obj_logits=logits, obj_weight=0.5)
+    assert rows.tolist() == [1] and c == pytest.approx([0.15], abs=1e-5)
+    # a confident query 6.65 m off never wins over a near one
+    assert match(pred[[0, 2]], gt, obj_logits=logits[[0, 2]], obj_weight=0.5)[0].tolist() == [0]
+    # in bfpp_loss: make the lane query farthest from the curve the confident one; with a large weight it is
+    # matched (a larger point loss), while the trajectory options' matching stays by distance
+    from agents.bfpp.loss import TYPE_QUERIES
+
+    torch.manual_seed(0)
+    out = {k: v.detach().clone() if torch.is_tensor(v) else v
+           for k, v in BFPP(make_config("tiny"))(torch.rand(1, 3, 108, 192)).items()}
+    tgt = [{t: {"y": gt["y"], "vis": gt["vis"], "range": torch.tensor([[0.0, 40.0]])}
+            for t in ("lane", "workzone", "trajectory")}]
+    lanes = TYPE_QUERIES["lane"]
+    far = lanes[int((out["y"][0, lanes, 0] - gt["y"][0]).abs().mean(-1).argmax())]
+    out["obj"][0, lanes, 0] = -10.0
+    out["obj"][0, far, 0] = 10.0
+    _, by_distance = bfpp_loss(out, tgt)
+    _, by_confidence = bfpp_loss(out, tgt, match_objectness=100.0)
+    assert by_confidence["point"] > by_distance["point"] and by_confidence["obj"] < by_distance["obj"]
+
+
 def test_loss_decreases_when_fitting_one_scene():
     torch.manual_seed(0)
     m = BFPP(make_config("tiny"))

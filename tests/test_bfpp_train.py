@@ -110,3 +110,20 @@ def test_a_quality_objectness_run_records_it_and_resumes_only_with_it(data, tmp_
     assert "--objectness quality" in capsys.readouterr().err
     assert main(args + ["--epochs", "2", "--resume"]) == 0
     assert [h["objectness"] for h in json.loads((run / "history.json").read_text())] == ["quality", "quality"]
+
+
+def test_a_run_with_objectness_in_the_matching_records_it_and_resumes_only_with_it(data, tmp_path, capsys):
+    import torch
+
+    run = tmp_path / "m"
+    args = ["bfpp", "--config", "tiny", "--data", str(data), "--out", str(run), "--batch-size", "3",
+            "--threads", "1", "--match-objectness", "0.5"]
+    assert main(args + ["--epochs", "1"]) == 0
+    assert [h["match_objectness"] for h in json.loads((run / "history.json").read_text())] == [0.5]
+    assert torch.load(run / "last.pt", weights_only=False)["match_objectness"] == 0.5
+    capsys.readouterr()
+    assert main(args[:-2] + ["--epochs", "2", "--resume"]) == 2  # resumed without it: refused, one line
+    err = capsys.readouterr().err
+    assert "--match-objectness 0.5" in err and err.count("\n") == 1
+    assert main(args[:-1] + ["-1", "--epochs", "1"]) == 2
+    assert main(args + ["--epochs", "2", "--resume"]) == 0

@@ -1,7 +1,10 @@
 """BF++ loss: Hungarian matching within each entity type on masked mean anchor distance, then
 L = 5 L_point (x2.5 on work-zone curves) + L_vis + 2 L_obj + 0.5 L_range + L_ref  (bfpp.md sec. 4).
 The objectness target of a matched query is 1 (the paper's) or, optionally, a quality score of its match
-(lane and work-zone curves).
+(lane and work-zone curves). Optionally (`match_objectness` w > 0, lane and work-zone curves) the matching
+cost is DETR's: distance (m) - w * objectness, so of two queries drawing the same curve the more confident
+one is matched, consistently; with the distance alone the match falls on either, the other is taught 0, and
+the two split the confidence (measured on the stage-7 work-zone queries: top score 0.32, runner-up 0.31).
 
 Targets, one dict per sample: for each type in ("lane", "workzone", "trajectory") a dict with
 `y` (N, 38) lateral offsets, `vis` (N, 38) visibility in {0, 1} and `range` (N, 2) forward range in metres.
@@ -38,15 +41,19 @@ def _type_predictions(out: dict, b: int, t: str):
             out["range"][sl])
 
 
-def match(pred_y: torch.Tensor, gt: dict, with_cost: bool = False):
-    """Hungarian matching on masked mean anchor distance: (rows, cols), plus the matched pairs' costs (m) when
-    `with_cost`."""
+def match(pred_y: torch.Tensor, gt: dict, with_cost: bool = False, obj_logits: torch.Tensor | None = None,
+          obj_weight: float = 0.0):
+    """Hungarian matching on masked mean anchor distance, minus `obj_weight` x sigmoid(`obj_logits`) per query
+    when given: (rows, cols), plus the matched pairs' distances (m) when `with_cost`."""
     if len(gt["y"]) == 0:
         empty = np.zeros(0, int)
         return (empty, empty, np.zeros(0)) if with_cost else (empty, empty)
-    cost = masked_distance(pred_y.detach(), gt["y"], gt["vis"]).cpu().numpy()
+    dist = masked_distance(pred_y.detach(), gt["y"], gt["vis"]).cpu().numpy()
+    cost = dist
+    if obj_weight and obj_logits is not None:
+        cost = dist - obj_weight * torch.sigmoid(obj_logits.detach()).cpu().numpy()[:, None]
     rows, cols = linear_sum_assignment(cost)
-    return (rows, cols, cost[rows, cols]) if with_cost else (rows, cols)
+    return (rows, cols, dist[rows, cols]) if with_cost else (rows, cols)
 
 
 OBJECTNESS_TARGETS = ("binary", "quality")
@@ -65,16 +72,19 @@ def objectness_target(cost: np.ndarray, mode: str, entity: str = "lane") -> np.n
     raise ValueError(f"objectness target must be one of {OBJECTNESS_TARGETS}, not {mode!r}")
 
 
-def bfpp_loss(out: dict, targets: list[dict], objectness: str = "binary") -> tuple[torch.Tensor, dict[str, float]]:
+def bfpp_loss(out: dict, targets: list[dict], objectness: str = "binary",
+              match_objectness: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
     """Weighted BF++ objective over a batch; also returns the weighted terms (as floats) for logging.
-    `objectness`: the matched queries' objectness target (:func:`objectness_target`)."""
+    `objectness`: the matched queries' objectness target (:func:`objectness_target`); `match_objectness`: the
+    weight of objectness in the lane / work-zone matching cost (0: distance only, the paper's)."""
     terms = {k: out["y"].new_zeros(()) for k in WEIGHTS}
     n_batch = len(targets)
     for b, tgt in enumerate(targets):
         for t in ("lane", "workzone", "trajectory"):
             y, y0, stages, vis, obj, rng = _type_predictions(out, b, t)
             gt = tgt[t]
-            rows, cols, cost = match(y, gt, with_cost=True)
+            rows, cols, cost = match(y, gt, with_cost=True, obj_logits=obj,
+                                     obj_weight=match_objectness if t != "trajectory" else 0.0)
             obj_target = torch.zeros_like(obj)
             if len(rows):
                 r = torch.as_tensor(rows, dtype=torch.long)

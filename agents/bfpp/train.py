@@ -78,7 +78,8 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[BFPP, dict]:
 
 
 @torch.no_grad()
-def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: str = "binary") -> dict:
+def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: str = "binary",
+             match_objectness: float = 0.0) -> dict:
     """Validation loss terms (with the run's objectness target) and the open-loop metrics (wzbench.openloop)
     on decoded predictions."""
     from wzbench.openloop.metrics import evaluate_frames
@@ -91,7 +92,7 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: st
         if max_batches is not None and bi >= max_batches:
             break
         out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness)
+        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness, match_objectness)
         for k, v in logs.items():
             sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
         n += len(batch["targets"])
@@ -129,7 +130,7 @@ def epoch_order(n: int, batch_size: int, generator: torch.Generator, weights: to
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
           lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
           val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0,
-          save_every: int | None = None, objectness: str = "binary") -> Path:
+          save_every: int | None = None, objectness: str = "binary", match_objectness: float = 0.0) -> Path:
     """Train; checkpoints `last.pt` each epoch and, with `save_every`, every that many steps inside an epoch
     (resumable mid-epoch: same frame order, same random state), and `best.pt` (best validation total loss).
 
@@ -138,7 +139,9 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
     second option's confidence, which the route command needs to choose a branch.
 
     `objectness` is the matched queries' objectness target (agents.bfpp.loss.objectness_target: "binary" as
-    in the paper, or "quality"); each epoch's history record names it."""
+    in the paper, or "quality") and `match_objectness` the weight of objectness in the lane / work-zone
+    matching cost (0 as in the paper); each epoch's history record names both, and a resume must keep them."""
+    loss_setting = {"objectness": objectness, "match_objectness": float(match_objectness)}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if threads:
@@ -166,10 +169,11 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
         opt = torch.optim.AdamW(set_trainable(model, stage(start_epoch)), lr=stage_lr(start_epoch), weight_decay=0.05)
         if stage(partial["epoch"] if partial else ck["epoch"]) == stage(start_epoch):  # the state's own stage
             opt.load_state_dict(ck["optimizer"])
-        ran = {ck.get("objectness", "binary")} | {h.get("objectness", "binary") for h in history}
-        if ran - {objectness}:
-            raise InputError(str(last), "objectness", f"the run trained with {sorted(ran)[0]!r}; resume with "
-                             f"--objectness {sorted(ran)[0]}")
+        for key, default in (("objectness", "binary"), ("match_objectness", 0.0)):
+            ran = {ck.get(key, default)} | {h.get(key, default) for h in history}
+            if ran - {loss_setting[key]}:
+                raise InputError(str(last), key, f"the run trained with {sorted(ran)[0]!r}; resume with "
+                                 f"--{key.replace('_', '-')} {sorted(ran)[0]}")
         log(f"resumed from {last} at epoch {start_epoch}" + (f", batch {partial['batches']}" if partial else ""))
     log(f"BF++ {cfg.name}{'+LiDAR' if cfg.use_lidar else ''}: {parameter_count(model) / 1e6:.2f}M parameters, "
         f"{len(train_ds)} train / {len(val_ds)} val frames")
@@ -211,7 +215,8 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
-            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], objectness)
+            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], objectness,
+                                   match_objectness)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
@@ -225,21 +230,22 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 it.set_postfix(loss=f"{logs['total']:.2f}")
             if save_every and done % save_every == 0 and done * batch_size < len(order):
                 save_checkpoint(last, model, opt, epoch - 1, step, history,
-                                {"objectness": objectness,
+                                {**loss_setting,
                                  "partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
                                              "seconds": time.time() - t0}})
         train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
-        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches, objectness)
-        rec = {"epoch": epoch, "objectness": objectness, "train": train_logs, "val": val,
+        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches, objectness,
+                       match_objectness)
+        rec = {"epoch": epoch, **loss_setting, "train": train_logs, "val": val,
                "seconds": time.time() - t0, "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
             f"F1@0.5 {f1 if f1 is not None else float('nan'):.3f} ({rec['frames_per_hour']:.0f} frames/h)")
-        save_checkpoint(last, model, opt, epoch, step, history, {"objectness": objectness})
+        save_checkpoint(last, model, opt, epoch, step, history, loss_setting)
         if val["loss"].get("total", math.inf) < best:
             best = val["loss"]["total"]
-            save_checkpoint(out / "best.pt", model, opt, epoch, step, history, {"objectness": objectness})
+            save_checkpoint(out / "best.pt", model, opt, epoch, step, history, loss_setting)
         (out / "history.json").write_text(json.dumps(history, indent=1, default=float))
     return out / "best.pt"
 
@@ -307,6 +313,9 @@ def add_train_parser(subparsers) -> None:
     b.add_argument("--objectness", choices=OBJECTNESS_TARGETS, default="binary",
                    help="objectness target of matched lane / work-zone queries: 1 (binary, the paper's) or "
                         "2^-(cost/0.5 m)^2 (quality); trajectory options keep 1")
+    b.add_argument("--match-objectness", type=float, default=0.0,
+                   help="weight W of objectness in the lane / work-zone matching cost, distance (m) - W x "
+                        "objectness (DETR's; 0 = distance only, the paper's)")
     b.set_defaults(func=cmd_train)
     from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
 
@@ -333,9 +342,11 @@ def cmd_train(args) -> int:
     train_ds, val_ds = make_datasets(args.data, cfg, args.limit)
     if not args.oversample_multi > 0:
         raise InputError("--oversample-multi", str(args.oversample_multi), "must be > 0")
+    if not args.match_objectness >= 0:
+        raise InputError("--match-objectness", str(args.match_objectness), "must be >= 0")
     train(cfg, train_ds, val_ds, args.out, args.epochs, args.batch_size, args.lr, args.resume, args.init,
           args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every,
-          objectness=args.objectness)
+          objectness=args.objectness, match_objectness=args.match_objectness)
     return 0
 
 
