@@ -9,8 +9,8 @@ import pytest
 import torch
 from PIL import Image
 
-from agents.bfpp.calibrate import best_thresholds, calibrate, f1_by_threshold, thresholds_of
-from agents.bfpp.decode import decode
+from agents.bfpp.calibrate import best_thresholds, calibrate, f1_by_threshold, merge_of, thresholds_of
+from agents.bfpp.decode import decode, merge_duplicates
 from agents.bfpp.loss import TYPE_QUERIES
 from agents.bfpp.model import BFPP, make_config
 from agents.bfpp.train import main
@@ -63,7 +63,30 @@ def test_f1_by_threshold_finds_the_under_confident_lane():
     assert best_thresholds({"lane": {0.3: 0.8, 0.45: 0.8, 0.7: 0.8}}) == {"lane": 0.45}
 
 
+def test_work_zone_duplicates_merge_into_one_curve_with_the_noisy_or_score():
+    """Two work-zone queries draw one boundary 0.1 m apart at 0.32 / 0.31: neither passes 0.5 alone; merged
+    (radius 0.5 m) they are one curve at 1 - 0.68 x 0.69; a third 3 m away and the lane stay apart."""
+    out = _out(1.75, 0.9, 0.32)
+    wz = TYPE_QUERIES["workzone"]
+    out["y"][0, wz[1], 0] = 5.1
+    out["y"][0, wz[2], 0] = 8.0
+    out["obj"][0, wz[1], 0] = torch.logit(torch.tensor(0.31))
+    out["obj"][0, wz[2], 0] = torch.logit(torch.tensor(0.6))
+    th = {"lane": 0.5, "workzone": 0.5}
+    assert [e["query"] for e in decode(out, obj_threshold=th) if e["type"] == "workzone"] == [wz[2]]
+    merged = decode(out, obj_threshold=th, merge={"workzone": 0.5})
+    got = sorted((e["query"], round(e["score"], 4)) for e in merged if e["type"] == "workzone")
+    assert got == [(wz[0], round(1 - 0.68 * 0.69, 4)), (wz[2], 0.6)]
+    assert [e["query"] for e in merged if e["type"] == "lane"] == [LANE_Q]
+    # a radius below their distance keeps them apart; no radius leaves the entities as they are
+    ents = decode(out, obj_threshold=0.0)
+    apart = {e["query"] for e in merge_duplicates(ents, {"workzone": 0.05}) if e["type"] == "workzone"}
+    assert {wz[0], wz[1], wz[2]} <= apart and len(apart) == 4  # the other three queries all draw y = 0: fused
+    assert merge_duplicates(ents, {}) == ents
+
+
 def test_thresholds_of_a_checkpoint():
+    assert merge_of({}) == {} and merge_of({"decode_merge": {"workzone": 0.5}}) == {"workzone": 0.5}
     assert thresholds_of({}) == {"lane": 0.5, "workzone": 0.5, "trajectory": 0.5}
     assert thresholds_of({"decode_thresholds": {"workzone": 0.25, "other": 1}}) == {"lane": 0.5, "workzone": 0.25,
                                                                                   "trajectory": 0.5}
@@ -80,6 +103,10 @@ def test_calibrate_writes_the_thresholds_into_the_weights_and_refuses_val(tmp_pa
     ck = torch.load(weights, weights_only=False)
     assert thresholds_of(ck) == report["thresholds"] and ck["decode_calibration"]["split"] == "train"
     assert set(ck["model"]) == set(model.state_dict())  # the weights themselves are kept
+    assert merge_of(ck) == {}
+    report = calibrate(weights, data, "train", limit=None, write=True, merge_workzone=0.5)
+    assert merge_of(torch.load(weights, weights_only=False)) == {"workzone": 0.5} == report["merge"]
+    assert main(["calibrate", "--weights", str(weights), "--data", str(data), "--merge-workzone", "0"]) == 2
     assert main(["calibrate", "--weights", str(weights), "--data", str(data), "--split", "val"]) == 2
     assert "calibrate on the training split" in capsys.readouterr().err
     assert main(["calibrate", "--weights", str(tmp_path / "none.pt"), "--data", str(data)]) == 2

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.bfpp.calibrate import thresholds_of
+from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
 from agents.onnx_backend import onnx_model, weights_provenance
@@ -45,6 +45,7 @@ class BFPPAgent:
         torch.set_num_threads(max(1, int(threads)))
         self.model, ck = load_model(self.weights)
         self.thresholds = thresholds_of(ck)  # objectness per type (calibrated on the training split, if stored)
+        self.merge = merge_of(ck)  # duplicate-merge radii chosen with them ({}: none)
         self.cfg = self.model.cfg
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
@@ -52,7 +53,8 @@ class BFPPAgent:
                                DECODED_OUTPUTS)
         self.backend = "onnx" if self.onnx is not None else "torch"
         # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
-        self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds))
+        self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds),
+                                             **({"decode_merge": dict(self.merge)} if self.merge else {}))
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping
@@ -85,7 +87,7 @@ class BFPPAgent:
             out = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}
         else:
             out = self.model(image, lidar)
-        return decode(out, 0, obj_threshold=self.thresholds)
+        return decode(out, 0, obj_threshold=self.thresholds, merge=self.merge)
 
     def run_step(self, obs, timestamp: float) -> Control:
         _, bgra = obs["rgb_front"]

@@ -9,6 +9,10 @@ independent), and with `--write` stores the best in the weights file as `decode_
 closed-loop agent then decode with them; the agent's "detected work zone" (lane-snapping suppression) uses the
 same work-zone threshold. (The agent's option choice reads both options' confidences, not the trajectory
 threshold, which only decides which options the open-loop output lists.)
+
+With `--merge-workzone R` the thresholds are chosen for decoding that first fuses work-zone curves within R m
+of each other (agents.bfpp.decode.merge_duplicates), and R is stored beside them as `decode_merge`; `predict`
+and the agent then decode the same way. Files without it decode without merging.
 """
 from __future__ import annotations
 
@@ -24,6 +28,11 @@ from wzbench.wave.dataset import WaveDataset, collate
 GRID = tuple(round(0.1 + 0.05 * i, 2) for i in range(13))  # 0.10 .. 0.70
 F1_TAU = "0.5"
 TYPE_KEYS = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
+
+
+def merge_of(ck: dict) -> dict[str, float]:
+    """The duplicate-merge radii ({type: m}) a checkpoint carries; {} (no merging) where it carries none."""
+    return {k: float(v) for k, v in (ck.get("decode_merge") or {}).items() if float(v) > 0}
 
 
 def thresholds_of(ck: dict) -> dict[str, float]:
@@ -45,14 +54,15 @@ def collect_outputs(model, ds: WaveDataset, batch_size: int = 16) -> tuple[list[
     return outs, annotations
 
 
-def f1_by_threshold(outs: list[dict], annotations: list[dict], grid=GRID) -> dict[str, dict[float, float]]:
+def f1_by_threshold(outs: list[dict], annotations: list[dict], grid=GRID,
+                    merge: dict[str, float] | None = None) -> dict[str, dict[float, float]]:
     """{type: {threshold: F1@0.5}} per type (objectness for lane and work-zone curves, option confidence for
-    the trajectory)."""
+    the trajectory), decoding with `merge` (see decode)."""
     from wzbench.openloop.metrics import evaluate_frames
 
     table: dict[str, dict[float, float]] = {t: {} for t in TYPE_KEYS}
     for th in grid:
-        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th), traj_threshold=th)}
+        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th, merge=merge), traj_threshold=th)}
                  for out in outs for b in range(out["y"].shape[0])]
         summary = evaluate_frames(zip(preds, annotations), anchors=ANCHORS)
         for t, key in TYPE_KEYS.items():
@@ -66,24 +76,28 @@ def best_thresholds(table: dict[str, dict[float, float]]) -> dict[str, float]:
 
 
 def calibrate(weights: str | Path, data: str | Path, split: str = "train", limit: int | None = 2000,
-              write: bool = False) -> dict:
+              write: bool = False, merge_workzone: float | None = None) -> dict:
     """Score the grid on `limit` spread frames of `split`; with `write`, store the chosen thresholds (and the
-    table) in the weights file, atomically."""
+    table, and the work-zone merge radius, None: no merging) in the weights file, atomically."""
     from agents.bfpp.train import atomic_save, load_model, spread_dataset
 
+    if merge_workzone is not None and not merge_workzone > 0:
+        raise InputError("--merge-workzone", str(merge_workzone), "a radius in metres > 0")
     if split != "train":
         raise InputError("--split", str(split), "calibrate on the training split: train (val and ood are for "
                                                 "reporting)")
     model, ck = load_model(weights)
     ds = spread_dataset(data, split, limit, model.cfg)
     outs, annotations = collect_outputs(model, ds)
-    table = f1_by_threshold(outs, annotations)
+    merge = {"workzone": float(merge_workzone)} if merge_workzone else {}
+    table = f1_by_threshold(outs, annotations, merge=merge)
     chosen = best_thresholds(table)
     report = {"split": split, "frames": len(ds), "f1_at_0.5": {t: {f"{k:g}": v for k, v in s.items()}
                                                                    for t, s in table.items()},
-              "thresholds": chosen}
+              "thresholds": chosen, "merge": merge}
     if write:
         ck["decode_thresholds"] = chosen
+        ck["decode_merge"] = merge
         ck["decode_calibration"] = report
         atomic_save(ck, weights)
     return report
@@ -95,7 +109,8 @@ def format_report(report: dict) -> str:
              "type      " + " ".join(f"{g:>5}" for g in grid)]
     for t, scores in report["f1_at_0.5"].items():
         lines.append(f"{t:<9} " + " ".join(f"{scores[g]:5.3f}" for g in grid))
-    lines.append("chosen: " + ", ".join(f"{t} {v:g}" for t, v in report["thresholds"].items()))
+    lines.append("chosen: " + ", ".join(f"{t} {v:g}" for t, v in report["thresholds"].items())
+                 + "".join(f"; {t} curves within {r:g} m merged" for t, r in report.get("merge", {}).items()))
     return "\n".join(lines)
 
 
@@ -106,5 +121,7 @@ def add_calibrate_parser(subparsers) -> None:
     p.add_argument("--split", default="train", help="train (the only split allowed: val and ood are for reporting)")
     p.add_argument("--limit", type=int, default=2000, help="an evenly spread subset of N frames")
     p.add_argument("--write", action="store_true", help="store the chosen thresholds in the weights file")
-    p.set_defaults(func=lambda a: print(format_report(calibrate(a.weights, a.data, a.split, a.limit, a.write)))
-                   or 0)
+    p.add_argument("--merge-workzone", type=float, default=None, metavar="R",
+                   help="decode with work-zone curves within R m fused into one (noisy-or score); stored too")
+    p.set_defaults(func=lambda a: print(format_report(calibrate(a.weights, a.data, a.split, a.limit, a.write,
+                                                                a.merge_workzone))) or 0)

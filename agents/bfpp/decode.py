@@ -20,11 +20,13 @@ DECODED_OUTPUTS = ("y", "vis", "obj", "range")  # the model outputs decode() rea
 
 
 def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
-           vis_threshold: float = 0.5) -> list[dict]:
+           vis_threshold: float = 0.5, merge: dict[str, float] | None = None) -> list[dict]:
     """Entities of sample b: {"type", "query", "option", "y" (38), "vis" (38 bool), "score", "range"}.
 
     Trajectory options are always returned (both), with their confidence as `score`; boundaries only
-    above the objectness threshold (one for all types, or a {"lane": .., "workzone": ..} mapping).
+    above the objectness threshold (one for all types, or a {"lane": .., "workzone": ..} mapping). With
+    `merge` ({type: radius m}), same-type curves drawing one boundary are fused first (:func:`merge_duplicates`)
+    and the threshold applies to the fused score.
     """
     ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in ("lane", "workzone")}
     y = out["y"][b].detach().cpu().numpy()
@@ -35,12 +37,35 @@ def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
     for qi, (qtype, _, _) in enumerate(QUERIES):
         n_opt = N_TRAJ_OPTIONS if qtype == "trajectory" else 1
         for k in range(n_opt):
-            score = float(obj[qi, k])
-            if qtype != "trajectory" and score < ths[qtype]:
-                continue
             ents.append({"type": qtype, "query": qi, "option": k, "y": y[qi, k], "vis": vis[qi, k] >= vis_threshold,
-                         "score": score, "range": rng[qi, k]})
-    return ents
+                         "score": float(obj[qi, k]), "range": rng[qi, k]})
+    if merge:
+        ents = merge_duplicates(ents, merge)
+    return [e for e in ents if e["type"] == "trajectory" or e["score"] >= ths[e["type"]]]
+
+
+def merge_duplicates(ents: list[dict], radius: dict[str, float]) -> list[dict]:
+    """Fuse curves of a type in `radius` ({type: m}) that draw the same boundary: in descending score, each
+    kept curve absorbs the later ones whose mean |dy| over the anchors both see (visible, in range; at least 2)
+    is within the radius, and its score becomes their noisy-or 1 - prod(1 - s). The queries of one boundary
+    split its confidence (two work-zone queries at 0.32 and 0.31 on the stage-7 weights), so neither passes a
+    threshold alone and both count when they do. Other types pass unchanged; order: unmerged types first."""
+    out = [e for e in ents if radius.get(e["type"], 0.0) <= 0.0]
+    for t in sorted({e["type"] for e in ents} - {e["type"] for e in out}):
+        cand = sorted((e for e in ents if e["type"] == t), key=lambda e: -e["score"])
+        seen = [_in_range(e) & e["vis"] for e in cand]
+        taken = [False] * len(cand)
+        for i, e in enumerate(cand):
+            if taken[i]:
+                continue
+            miss = 1.0 - e["score"]
+            for j in range(i + 1, len(cand)):
+                both = seen[i] & seen[j]
+                if not taken[j] and both.sum() >= 2 and np.abs(e["y"][both] - cand[j]["y"][both]).mean() <= radius[t]:
+                    taken[j] = True
+                    miss *= 1.0 - cand[j]["score"]
+            out.append({**e, "score": float(1.0 - miss)})
+    return out
 
 
 def _in_range(e: dict) -> np.ndarray:

@@ -380,10 +380,10 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`."""
     from wzbench.scenarios.layout_io import atomic_write_text
 
-    from agents.bfpp.calibrate import thresholds_of
+    from agents.bfpp.calibrate import merge_of, thresholds_of
 
     model, ck = load_model(weights)
-    thresholds = thresholds_of(ck)
+    thresholds, merge = thresholds_of(ck), merge_of(ck)
     ds = spread_dataset(data, split, limit, model.cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -392,8 +392,9 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     for batch in loader:
         res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
         for b, name in enumerate(batch["name"]):
-            doc = {"image_name": f"{name}.png", "boundaries": to_boundaries(decode(res, b, obj_threshold=thresholds),
-                                                                    traj_threshold=thresholds["trajectory"])}
+            ents = decode(res, b, obj_threshold=thresholds, merge=merge)
+            doc = {"image_name": f"{name}.png",
+                   "boundaries": to_boundaries(ents, traj_threshold=thresholds["trajectory"])}
             doc["total_boundaries"] = len(doc["boundaries"])
             atomic_write_text(out / f"{name}.json", json.dumps(doc))
             n += 1
