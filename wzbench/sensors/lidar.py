@@ -238,7 +238,8 @@ class Lidar:
         lt = self.light
         u = rng.random(len(r), dtype=np.float32)
         keep = r > 0.3
-        keep &= u < np.exp(np.float32(-lt.lidar_k) * r) * np.float32(1.0 - lt.lidar_dropout)
+        # beams without a return carry r <= 0 (they are dropped above): clamped so exp cannot overflow
+        keep &= u < np.exp(np.float32(-lt.lidar_k) * np.maximum(r, np.float32(0.0))) * np.float32(1.0 - lt.lidar_dropout)
         if lt.lidar_jitter > 0:
             r = r + rng.standard_normal(len(r), dtype=np.float32) * np.float32(lt.lidar_jitter)
         kept = np.flatnonzero(keep)
