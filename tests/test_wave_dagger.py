@@ -79,6 +79,15 @@ def test_a_folder_driven_by_another_agent_or_rule_is_refused(tmp_path, monkeypat
     with pytest.raises(InputError, match="weights_env"):
         generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
     monkeypatch.delenv("WZBENCH_BFPP_CAMERA_WEIGHTS")
+    # a folder written before --still-frames (no key in driver.json) kept every pose: it goes on with 0 only
+    driver = tmp_path / "a" / "rollouts" / "driver.json"
+    ident = json.loads(driver.read_text())
+    ident.pop("still_frames")
+    driver.write_text(json.dumps(ident))
+    with pytest.raises(InputError, match="still_frames"):
+        generate(CFG, RC, tmp_path / "a", workers=1, progress=False)
+    ident["still_frames"] = RC.still_frames
+    driver.write_text(json.dumps(ident))
     more = dataclasses.replace(RC, rollouts=2)  # more rollouts of the same driver: allowed, the first reused
     assert generate(CFG, more, tmp_path / "a", workers=1, progress=False)["rollouts"]["sequences"] == 2
     # a later run with other families adds to the folder: its manifest and splits still list every frame

@@ -200,7 +200,7 @@ def check_identity(out: Path, identity: dict) -> None:
 
     path = out / "rollouts" / "driver.json"
     if path.exists():
-        old = json.loads(path.read_text())
+        old = {"still_frames": 0, **json.loads(path.read_text())}  # folders from before the rule kept every pose
         if old != identity:
             diff = ", ".join(f"{k}: {old.get(k)!r} -> {v!r}" for k, v in identity.items() if old.get(k) != v)
             raise InputError(str(path), "driver", f"this folder's rollouts were driven otherwise ({diff}); "
