@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader
 
-from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, DEFAULT_THRESHOLDS, decode, to_boundaries
+from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, DEFAULT_THRESHOLDS, decode, keep_above, to_boundaries
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate
 
@@ -61,9 +61,10 @@ def f1_by_threshold(outs: list[dict], annotations: list[dict], grid=GRID,
     from wzbench.openloop.metrics import evaluate_frames
 
     table: dict[str, dict[float, float]] = {t: {} for t in TYPE_KEYS}
+    # decoded (and merged) once; each threshold only filters
+    every = [decode(out, b, obj_threshold=0.0, merge=merge) for out in outs for b in range(out["y"].shape[0])]
     for th in grid:
-        preds = [{"boundaries": to_boundaries(decode(out, b, obj_threshold=th, merge=merge), traj_threshold=th)}
-                 for out in outs for b in range(out["y"].shape[0])]
+        preds = [{"boundaries": to_boundaries(keep_above(ents, th), traj_threshold=th)} for ents in every]
         summary = evaluate_frames(zip(preds, annotations), anchors=ANCHORS)
         for t, key in TYPE_KEYS.items():
             table[t][th] = float(summary["per_type"][key][F1_TAU]["f1"] or 0.0)

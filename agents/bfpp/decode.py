@@ -28,7 +28,6 @@ def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
     `merge` ({type: radius m}), same-type curves drawing one boundary are fused first (:func:`merge_duplicates`)
     and the threshold applies to the fused score.
     """
-    ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in ("lane", "workzone")}
     y = out["y"][b].detach().cpu().numpy()
     vis = torch.sigmoid(out["vis"][b]).detach().cpu().numpy()
     obj = torch.sigmoid(out["obj"][b]).detach().cpu().numpy()
@@ -41,6 +40,12 @@ def decode(out: dict, b: int = 0, obj_threshold: float | dict[str, float] = 0.5,
                          "score": float(obj[qi, k]), "range": rng[qi, k]})
     if merge:
         ents = merge_duplicates(ents, merge)
+    return keep_above(ents, obj_threshold)
+
+
+def keep_above(ents: list[dict], obj_threshold: float | dict[str, float]) -> list[dict]:
+    """The trajectory options and the boundaries whose score reaches the threshold of their type (as decode)."""
+    ths = obj_threshold if isinstance(obj_threshold, dict) else {t: obj_threshold for t in ("lane", "workzone")}
     return [e for e in ents if e["type"] == "trajectory" or e["score"] >= ths[e["type"]]]
 
 

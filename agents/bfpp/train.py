@@ -92,7 +92,8 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: st
         if max_batches is not None and bi >= max_batches:
             break
         out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness, match_objectness)
+        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness=objectness,
+                            match_objectness=match_objectness)
         for k, v in logs.items():
             sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
         n += len(batch["targets"])
@@ -215,8 +216,7 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
-            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], objectness,
-                                   match_objectness)
+            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], **loss_setting)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
@@ -234,8 +234,8 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                                  "partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
                                              "seconds": time.time() - t0}})
         train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
-        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches, objectness,
-                       match_objectness)
+        val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches,
+                       **loss_setting)
         rec = {"epoch": epoch, **loss_setting, "train": train_logs, "val": val,
                "seconds": time.time() - t0, "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
         history.append(rec)
