@@ -12,6 +12,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from wzbench.geometry import as_points, rect_corners  # noqa: E402
 from wzbench.scenarios import model as M  # noqa: E402
+from wzbench.scenarios.markings import PaintRule  # noqa: E402
 
 _HEX = {k: "#%02x%02x%02x" % rgb for k, rgb in M.OBJECT_COLOURS.items()}
 DEVICE_COLOURS = {t: _HEX[t] for t in M.DEVICE_TYPES}
@@ -24,6 +25,24 @@ def _edges(centre: np.ndarray, width: float):
     d = np.gradient(centre, axis=0)
     n = np.column_stack([-d[:, 1], d[:, 0]]) / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
     return centre - n * width / 2, centre + n * width / 2  # left, right (n points to the left for +x travel)
+
+
+def _painted_lines(layout: M.Layout):
+    """(lane, line type, side offset, (N,) painted mask) for each drawn line (scenarios.markings)."""
+    paint = PaintRule(layout)
+    for i, lane in enumerate(layout.road.lanes):
+        centre = as_points(lane.centre)
+        left, right = _edges(centre, lane.width)
+        for side, line, pts in ((-1, lane.left_line, left), (1, lane.right_line, right)):
+            if line in LINE_STYLES:
+                yield lane, line, side * lane.width / 2, pts, paint.painted(i, centre, side)
+
+
+def _gapped(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """`values` with NaN where a line is not painted (matplotlib leaves a gap there)."""
+    out = np.array(values, float)
+    out[~keep] = np.nan
+    return out
 
 
 class _Straighten:
@@ -55,11 +74,11 @@ def _straight_panel(ax, layout: M.Layout) -> None:
         sd = to_sd(lane.centre)
         ax.fill_between(sd[:, 0], sd[:, 1] - lane.width / 2, sd[:, 1] + lane.width / 2,
                         color="#5a5a5a" if lane.kind == "shoulder" else "#3a3a3a", linewidth=0, zorder=1)
-        for line, off in ((lane.left_line, -lane.width / 2), (lane.right_line, lane.width / 2)):
-            if line in LINE_STYLES:
-                colour, ls = LINE_STYLES[line]
-                sign = 1 if lane.direction > 0 else -1
-                ax.plot(sd[:, 0], sd[:, 1] + sign * off, color=colour, linestyle=ls, linewidth=0.6, zorder=2)
+    for lane, line, off, _, keep in _painted_lines(layout):
+        sd = to_sd(lane.centre)
+        colour, ls = LINE_STYLES[line]
+        sign = 1 if lane.direction > 0 else -1
+        ax.plot(sd[:, 0], _gapped(sd[:, 1] + sign * off, keep), color=colour, linestyle=ls, linewidth=0.6, zorder=2)
     ca = to_sd(layout.work_zone.closed_area)
     ax.fill(ca[:, 0], ca[:, 1], color="#ff8c00", alpha=0.25, zorder=2)
     colours = ["#00e5ff", "#ff4da6"]
@@ -110,13 +129,9 @@ def render_atlas(layout: M.Layout, path: str | Path, dpi: int = 110) -> None:
                             _edges(as_points(lane.centre), lane.width)[1][::-1]])
                  for lane in layout.road.lanes if lane.kind == "shoulder"]
     ax.add_collection(PolyCollection(shoulders, facecolors="#5a5a5a", edgecolors="none", zorder=1))
-    for lane in layout.road.lanes:
-        c = as_points(lane.centre)
-        left, right = _edges(c, lane.width)
-        for line, pts in ((lane.left_line, left), (lane.right_line, right)):
-            if line in LINE_STYLES:
-                colour, ls = LINE_STYLES[line]
-                ax.plot(pts[:, 0], pts[:, 1], color=colour, linestyle=ls, linewidth=0.8, zorder=2)
+    for _, line, _, pts, keep in _painted_lines(layout):
+        colour, ls = LINE_STYLES[line]
+        ax.plot(pts[:, 0], _gapped(pts[:, 1], keep), color=colour, linestyle=ls, linewidth=0.8, zorder=2)
     closed = as_points(layout.work_zone.closed_area)
     ax.fill(closed[:, 0], closed[:, 1], color="#ff8c00", alpha=0.18, zorder=2, label="closed area")
     for lane in layout.corridor:

@@ -14,6 +14,7 @@ import numpy as np
 
 from wzbench import geometry as G
 from wzbench.scenarios import model as M
+from wzbench.scenarios.markings import PaintRule, runs
 from wzbench.sensors import meshes as MS
 from wzbench.sensors import semantic as S
 
@@ -128,7 +129,8 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
     ground = _offroad(allpts.min(axis=0), allpts.max(axis=0), margin,
                       OFFROAD_COL.get(layout.town, OFFROAD_COL["town01"]))
     shoulders, lanes, lines = [], [], []
-    for ln in layout.road.lanes:
+    paint = PaintRule(layout)
+    for index, ln in enumerate(layout.road.lanes):
         dense = G.resample(ln.centre, 1.0)
         if len(dense) < 2:
             continue
@@ -142,8 +144,15 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
         else:
             lanes.append(_strip(pts, nrm, -hw - ov, hw + ov, ASPHALT_COL, MS.ASPHALT, S.ROAD))
         # centred on the lane edge, so the lines of two lanes sharing a boundary coincide
-        lines.append(_line(pts, nrm, s, -hw, ln.left_line))
-        lines.append(_line(pts, nrm, s, hw, ln.right_line))
+        for side, kind in ((-1, ln.left_line), (1, ln.right_line)):
+            off = side * hw
+            keep = paint.painted(index, dense, side)
+            if keep.all():
+                lines.append(_line(pts, nrm, s, off, kind))
+                continue
+            for a, b in runs(keep):  # not painted across another lane's pavement (scenarios.markings)
+                part = _split_long(G.simplify(dense[a:b], SIMPLIFY_TOL), CHUNK)
+                lines.append(_line(part, *_frame(part), off, kind))
     layers = [ground, *shoulders, *lanes, *lines]
     return np.concatenate(layers).astype(np.float32)
 

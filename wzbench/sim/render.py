@@ -15,6 +15,7 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import pygame  # noqa: E402
 
 from wzbench import geometry as G  # noqa: E402
+from wzbench.scenarios.markings import PaintRule, runs  # noqa: E402
 from wzbench.scenarios.model import OBJECT_COLOURS  # noqa: E402
 
 BG = (112, 132, 96)
@@ -40,7 +41,8 @@ def _lane_geometry(world):
     if cache is not None:
         return cache
     lanes = []
-    for ln in world.layout.road.lanes:
+    paint = PaintRule(world.layout)
+    for index, ln in enumerate(world.layout.road.lanes):
         pts = G.resample(ln.centre, 1.0)
         if len(pts) < 2:
             continue
@@ -48,7 +50,8 @@ def _lane_geometry(world):
         nrm = np.column_stack([-np.sin(hd), np.cos(hd)])
         left = pts - 0.5 * ln.width * nrm
         right = pts + 0.5 * ln.width * nrm
-        lanes.append((ln, left, right))
+        painted = [[edge[a:b] for a, b in runs(paint.painted(index, pts, side))] for side, edge in ((-1, left), (1, right))]
+        lanes.append((ln, left, right, painted))
     world._render_cache = lanes
     return lanes
 
@@ -111,14 +114,15 @@ def render_topdown(world, width_px: int = 640, height_px: int = 480, metres_per_
     surf = pygame.Surface((w, h))
     surf.fill(BG)
     lanes = _lane_geometry(world)
-    for ln, left, right in lanes:
+    for ln, left, right, _ in lanes:
         poly = _to_px(np.vstack([left, right[::-1]]), cx, cy, mpp, w, h)
         pygame.draw.polygon(surf, SHOULDER if ln.kind == "shoulder" else ASPHALT, poly)
     if len(world.closed_area) >= 3:
         pygame.draw.polygon(surf, CLOSED, _to_px(world.closed_area, cx, cy, mpp, w, h), max(1, int(0.3 / mpp)))
-    for ln, left, right in lanes:
-        _line(surf, _to_px(left, cx, cy, mpp, w, h), ln.left_line, mpp)
-        _line(surf, _to_px(right, cx, cy, mpp, w, h), ln.right_line, mpp)
+    for ln, _, _, (left_parts, right_parts) in lanes:
+        for kind, parts in ((ln.left_line, left_parts), (ln.right_line, right_parts)):
+            for part in parts:
+                _line(surf, _to_px(part, cx, cy, mpp, w, h), kind, mpp)
     route = _to_px(world.route_xy, cx, cy, mpp, w, h)
     pygame.draw.lines(surf, ROUTE, False, route, max(1, int(round(0.25 / mpp))))
     for arr in (world.devices, world.props):

@@ -22,6 +22,7 @@ import numpy as np
 
 from wzbench import geometry as G
 from wzbench.scenarios import model as M
+from wzbench.scenarios.markings import PaintRule, runs as true_runs
 from wzbench.wave.anchors import ANCHORS_X, anchor_values
 from wzbench.wave.camera import Camera, ray_box_entry
 from wzbench.wave.schema import LANE, RANGES, TRAJECTORY, WORKZONE, fit_cubic, make_boundary
@@ -73,25 +74,19 @@ def _offset_polyline(centre: np.ndarray, offset: float) -> np.ndarray:
     return centre + offset * normal
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) index ranges of True runs."""
-    if not len(mask):
-        return []
-    m = np.concatenate([[False], mask, [False]]).astype(int)
-    d = np.diff(m)
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
-
-
 def lane_chains(layout: M.Layout) -> list[Chain]:
     cands = []
-    for lane in layout.road.lanes:
+    paint = PaintRule(layout)
+    for index, lane in enumerate(layout.road.lanes):
         c = G.resample(lane.centre, 1.0)
         if len(c) < 2:
             continue
         for side, line in ((-0.5, lane.left_line), (0.5, lane.right_line)):
             if line == "none":
                 continue
-            cands.append((_offset_polyline(c, side * lane.width), line))
+            pts = _offset_polyline(c, side * lane.width)
+            keep = paint.painted(index, c, 1 if side > 0 else -1)  # not across an overlapping lane
+            cands.extend((pts[a:b], line) for a, b in true_runs(keep))
     cands.sort(key=lambda t: -len(t[0]))
     from scipy.spatial import cKDTree
 
@@ -102,7 +97,7 @@ def lane_chains(layout: M.Layout) -> list[Chain]:
         if dense:
             dist, _ = cKDTree(np.vstack(dense)).query(pts)
             keep = dist >= DUP_DIST
-        for a, b in _runs(keep):
+        for a, b in true_runs(keep, 1):
             if b - a >= 5:
                 kept.append(Chain(pts[a:b], LANE, line))
                 dense.append(G.resample(pts[a:b], 0.2))
@@ -261,7 +256,7 @@ def _monotone_runs(xy: np.ndarray, kind: str) -> list[np.ndarray]:
     x0, x1, ylim = RANGES[kind]
     inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (np.abs(xy[:, 1]) < ylim)
     out = []
-    for a, b in _runs(inside):
+    for a, b in true_runs(inside, 1):
         idx = np.arange(a, b)
         if len(idx) >= 2 and xy[idx[-1], 0] < xy[idx[0], 0]:
             idx = idx[::-1]
