@@ -28,7 +28,7 @@ def _edges(centre: np.ndarray, width: float):
 
 
 def _painted_lines(layout: M.Layout):
-    """(lane, line type, side offset, (N,) painted mask) for each drawn line (scenarios.markings)."""
+    """(lane, line type, side offset, (N, 2) edge points, (N,) painted mask) per drawn line (scenarios.markings)."""
     paint = PaintRule(layout)
     for i, lane in enumerate(layout.road.lanes):
         centre = as_points(lane.centre)

@@ -50,7 +50,8 @@ def _lane_geometry(world):
         nrm = np.column_stack([-np.sin(hd), np.cos(hd)])
         left = pts - 0.5 * ln.width * nrm
         right = pts + 0.5 * ln.width * nrm
-        painted = [[edge[a:b] for a, b in runs(paint.painted(index, pts, side))] for side, edge in ((-1, left), (1, right))]
+        painted = [[edge[a:b] for a, b in runs(paint.painted(index, pts, side))]  # scenarios.markings
+                   for side, edge in ((-1, left), (1, right))]
         lanes.append((ln, left, right, painted))
     world._render_cache = lanes
     return lanes
