@@ -1,9 +1,10 @@
 """Frame annotations in the paper's schema from a layout and an ego pose (bfpp.md sec. 1).
 
 `SceneGeometry.from_layout(layout)` precomputes, in the world frame: lane boundaries (lane centre polylines
-offset by half their width, painted lines only, shared lines kept once), work-zone boundaries (device
-positions chained element by element along the zone: taper -> buffer -> work space -> downstream taper, a
-gap in the devices or a jump in offset starts a new boundary) and the trajectory options.
+offset by half their width, painted lines only: none across an overlapping lane (scenarios.markings), shared
+lines kept once), work-zone boundaries (device positions chained element by element along the zone: taper ->
+buffer -> work space -> downstream taper, a gap in the devices or a jump in offset starts a new boundary) and
+the trajectory options.
 
 `annotate(scene, pose, camera, ...)` transforms them into the vehicle frame (x forward, y right), keeps the
 points inside each type's range (lanes 0-72 m and |y| < 15 m, work zones 0-92 m and |y| < 35 m, the driving
