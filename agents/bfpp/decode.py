@@ -80,10 +80,15 @@ def _in_range(e: dict) -> np.ndarray:
 
 
 def to_boundaries(ents: list[dict], traj_threshold: float = 0.5) -> list[dict]:
-    """Annotation-schema boundaries: cubic fit y(x) over the visible anchors inside the predicted range."""
+    """Annotation-schema boundaries: cubic fit y(x) over the visible anchors inside the predicted range.
+
+    Trajectory options below `traj_threshold` are left out, except the most confident one: every frame has a
+    driving centre line (the agent drives on it whatever its confidence), so one is always output."""
     out = []
+    opts = [e for e in ents if e["type"] == "trajectory"]
+    best = max(opts, key=lambda e: e["score"]) if opts else None
     for e in ents:
-        if e["type"] == "trajectory" and e["score"] < traj_threshold:
+        if e["type"] == "trajectory" and e["score"] < traj_threshold and e is not best:
             continue
         in_range = _in_range(e)
         keep = e["vis"] & in_range
