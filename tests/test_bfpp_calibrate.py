@@ -134,4 +134,8 @@ def test_predict_writes_one_scored_prediction_per_frame_with_the_stored_threshol
     torch.save({"config": model.cfg.to_dict(), "model": model.state_dict(), "decode_thresholds": high}, weights)
     assert main(["predict", "--weights", str(weights), "--data", str(data), "--split", "val",
                  "--out", str(tmp_path / "none")]) == 0
-    assert json.loads((tmp_path / "none" / "f003.json").read_text())["total_boundaries"] == 0
+    none = json.loads((tmp_path / "none" / "f003.json").read_text())
+    # only the most confident trajectory option is left: every frame has a driving centre line
+    assert [b["boundary_type"] for b in none["boundaries"]] == ["driving_center_line"]
+    traj = [b for b in doc["boundaries"] if b["boundary_type"] == "driving_center_line"]
+    assert none["boundaries"][0]["score"] == max(b["score"] for b in traj)
