@@ -206,7 +206,6 @@ def test_decoded_boundaries_are_cubics_in_the_paper_schema():
     assert bounds[0]["y_range"][1] <= 30.0 + 1e-6
 
 
-
 def test_the_most_confident_trajectory_option_is_always_output():
     a = torch.as_tensor(ANCHORS, dtype=torch.float32)
     ents = decode(_fake_out((0 * a, 0.1 * a), [0.3, 0.2]))  # both options below the 0.5 threshold
@@ -216,6 +215,7 @@ def test_the_most_confident_trajectory_option_is_always_output():
     assert bounds[0]["coefficients"][2] == pytest.approx(0.0, abs=1e-6)  # option 0 (the straight one), not 1
     both = to_boundaries(decode(_fake_out((0 * a, 0.1 * a), [0.9, 0.8])))
     assert [b["boundary_type"] for b in both] == ["driving_center_line"] * 2
+
 
 def _ent(kind, y, score=0.9, rng=(1.5, 100.0), vis=None):
     y = np.broadcast_to(np.asarray(y, dtype=np.float32), ANCHORS.shape).copy()
