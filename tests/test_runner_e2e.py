@@ -115,9 +115,9 @@ def test_failed_route_gets_a_video_linked_from_its_csv_row(tmp_path):
     summary, code = run(tmp_path, agent="map_follower", route_ids="0", tick_cap=240, videos="failed")
     rec = load(tmp_path)["_checkpoint"]["records"][0]
     assert rec["status"] == "Failed - TickRuntime" and rec["ticks"] == 240
-    assert rec["video"] == "videos/RouteScenario_0_rep0.gif"
-    gif = tmp_path / rec["video"]
-    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    assert rec["video"] == "videos/RouteScenario_0_rep0.mp4"
+    assert (tmp_path / rec["video"]).read_bytes()[4:8] == b"ftyp"  # an MP4 container
+    assert (tmp_path / "videos" / "RouteScenario_0_rep0" / "replay.npz").is_file()  # what the report replays
     row = next(csv.DictReader((tmp_path / "routes.csv").open()))
     assert row["video"] == rec["video"]
 

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
-from agents.bfpp.decode import DECODED_OUTPUTS, decode, reference_offset, select_option
+from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
 from agents.onnx_backend import onnx_model, weights_provenance
 from agents.control import BFPPController
@@ -58,6 +58,7 @@ class BFPPAgent:
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping
+        self.seen: tuple[list[dict], dict | None] = ([], None)  # last decision's entities and chosen option
 
     def sensors(self) -> list[SensorSpec]:
         cam = SensorSpec(CAMERA, "rgb_front", x=1.6, y=0.0, z=1.7, pitch=-15.0, width=self.cfg.image_width,
@@ -101,6 +102,7 @@ class BFPPAgent:
         if name in ("CHANGELANELEFT", "CHANGELANERIGHT", "VOID"):
             name = "LANEFOLLOW"
         option = select_option(ents, name)
+        self.seen = (ents, option)
         y_aim, self.snapped = reference_offset(ents, option, BFPPController.LOOKAHEAD)
         steer = self.controller.steer(y_aim)
         _, pts = obs["lidar_utility"]
@@ -108,6 +110,26 @@ class BFPPAgent:
         v_des = BFPPController.governor(pts[:, :3]) if len(pts) else BFPPController.V_NOM
         throttle, brake = BFPPController.actuation(v_des, v)
         return Control(throttle=float(throttle), steer=float(np.clip(steer, -1, 1)), brake=float(brake))
+
+    def debug_overlay(self) -> dict:
+        """What the last decision saw, for `wzbench run --videos` (the optional recording hook): the lane and
+        work-zone boundaries above their thresholds and both trajectory options with their confidences, on the
+        ground in the vehicle frame (forward, right m); the option driven is marked `selected`."""
+        ents, chosen = self.seen
+        curves = []
+        for e in ents:
+            lo, hi = float(min(e["range"])), float(max(e["range"]))
+            in_range = (ANCHORS >= lo - 1e-6) & (ANCHORS <= hi + 1e-6)
+            keep = in_range & np.asarray(e["vis"], bool)  # visible anchors; the whole range if under 4 (decode)
+            if keep.sum() < 4:
+                keep = in_range
+            if keep.sum() < 2:
+                continue
+            label = f"option {e['option']}" if e["type"] == "trajectory" else e["type"]
+            curves.append({"kind": e["type"], "label": label, "score": float(e["score"]),
+                           "selected": e is chosen,
+                           "points": np.column_stack([ANCHORS[keep], np.asarray(e["y"])[keep]]).tolist()})
+        return {"curves": curves, "snapped": bool(self.snapped)}
 
     def destroy(self) -> None:
         self.model = None

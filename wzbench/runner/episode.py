@@ -14,7 +14,6 @@ import sys
 import threading
 import time
 import traceback
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,16 +22,13 @@ from wzbench.control import Control
 from wzbench.errors import AgentFault
 from wzbench.runner import criteria as C
 from wzbench.runner.observe import Observer
+from wzbench.runner.recording import Recorder
 from wzbench.runner.route import LaneIndex, RouteGeometry
 from wzbench.runner.scoring import make_record
 from wzbench.runner.workzone import WorkZoneMetrics
 
 DT = 0.05
 TICK_HZ = 20.0
-VIDEO_EVERY = 10  # ticks between video frames (2 Hz)
-VIDEO_MAX_FRAMES = 300
-VIDEO_PX = 192
-VIDEO_MPP = 0.35
 
 # phases published to the parent's watchdog
 PHASE_IDLE, PHASE_SIM, PHASE_SETUP, PHASE_AGENT = 0.0, 1.0, 2.0, 3.0
@@ -253,7 +249,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
 
         # ---- tick loop --------------------------------------------------------------------------------------
         hasher = TrajectoryHash()
-        frames: deque | None = deque(maxlen=VIDEO_MAX_FRAMES) if task.videos in ("failed", "all") else None
+        recorder = Recorder.start(task, world, specs)  # None unless --videos failed|all (runner/recording.py)
         control = Control()
         notes: list[str] = []  # non-fatal problems, appended to the record's fault text
         tick = 0
@@ -284,6 +280,8 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                     fault = _fault_text(exc)
                     break
                 hb.phase(PHASE_SIM)
+                if recorder is not None:
+                    recorder.decision(tick, agent, obs)
             try:
                 events = world.step(control)
                 tick += 1
@@ -297,12 +295,8 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 evaluator.abort(C.SIM_CRASHED)
                 fault = _fault_text(exc)
                 break
-            if frames is not None and (tick % VIDEO_EVERY == 0 or done):
-                try:
-                    frames.append(world.render_topdown(VIDEO_PX, VIDEO_PX, VIDEO_MPP, (x, y)))
-                except Exception as exc:  # a video is a convenience: the route goes on without one
-                    frames = None
-                    notes.append(f"video: {_fault_text(exc)}")
+            if recorder is not None:  # reads the world only: trajectories are the same without it
+                recorder.tick(tick, world, events, done)
             hb.beat(tick)
             if done:
                 break
@@ -323,11 +317,9 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
     infractions = evaluator.infractions()
     video = None
     failed = not target
-    if frames and (task.videos == "all" or (task.videos == "failed" and failed)) and task.video_dir:
-        try:
-            video = write_gif(list(frames), Path(task.video_dir) / f"{task.key}.gif")
-        except Exception as exc:  # never lose the record for a video
-            notes.append(f"video: {_fault_text(exc)}")
+    if recorder is not None:  # never loses the record: its problems become notes
+        video = recorder.finish(failed, task.videos)
+        notes += recorder.notes
     fault = "; ".join(([fault] if fault else []) + notes)
     n = max(decisions, 1)
     timing = {"decisions": decisions, "sensor_ms": round(1e3 * t_sensors / n, 3),
@@ -360,15 +352,3 @@ def _destroy(agent, limit: _Limit, task: RouteTask) -> str:
     except (Exception, SystemExit) as exc:
         return _fault_text(exc)
     return ""
-
-
-def write_gif(frames, path: Path) -> str:
-    """Top-down frames -> animated GIF (10 frames per second of playback); returns the file name."""
-    from PIL import Image
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    images = [Image.fromarray(f[..., :3]).convert("P", palette=Image.ADAPTIVE, colors=64) for f in frames]
-    tmp = path.with_suffix(".gif.tmp")
-    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
-    tmp.replace(path)
-    return f"videos/{path.name}"
