@@ -31,7 +31,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="Ray cluster address (with --executor ray; default: local Ray)")
     p.add_argument("--resume", action="store_true",
                    help="continue --out/results.json: skip recorded routes, re-run `Simulation crashed` ones")
-    p.add_argument("--videos", default="none", help="top-down GIF per route: none, failed or all")
+    p.add_argument("--videos", default="none", help="record routes for `wzbench report --html` (replay, agent "
+                   "overlay, camera, H.264 top-down MP4): none, failed or all")
     p.add_argument("--tick-cap", type=int, default=C.DEFAULT_TICK_CAP,
                    help=f"hard cap on ticks per route (default {C.DEFAULT_TICK_CAP} = 200 s, `Failed - TickRuntime`)")
     p.add_argument("--agent-config", default=None, help="JSON file whose object is passed to the agent's setup()")

@@ -1,0 +1,54 @@
+"""wzbench.site without a browser: bad input is one line and exit 2; infractions are placed on the map and in
+time from a recording; a layout's scene carries its painted markings."""
+from pathlib import Path
+
+import pytest
+
+from wzbench.cli import main
+from wzbench.scenarios.layout_io import load_layout
+from wzbench.site.replay import place_infractions
+from wzbench.site.scene import layout_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("make_args, names", [
+    (lambda t: [str(t / "nope"), "--html", str(t / "out")], ["nope", "result directory not found"]),
+    (lambda t: [str(ROOT / "results" / "reference" / "rules"), "--html", str(t / "file.txt")], ["--html", "not a folder"]),
+    (lambda t: [str(ROOT / "results" / "reference" / "rules"), "--html", str(t / "o"), "--resamples", "0"],
+     ["--resamples", "positive"]),
+])
+def test_bad_report_input_is_one_line_and_exit_2(tmp_path, capsys, make_args, names):
+    (tmp_path / "file.txt").write_text("x")
+    assert main(["report", *make_args(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert all(n in err for n in names), err
+
+
+def test_infractions_get_positions_and_times_from_the_recording():
+    record = {"infractions": {
+        "collisions_layout": ["Agent collided against object with type=static.prop.trafficcone and id=6 at "
+                              "(x=10.0, y=1.0, z=0.0)"],
+        "vehicle_blocked": ["Agent got blocked at (x=30.0, y=0.0, z=0.0)"],
+        "outside_route_lanes": ["Agent went outside its route lanes for about 3 meters (1% of the completed route)"]}}
+    replay = {"ticks": [0, 2, 4, 6, 8], "ego": [[0, 0, 0, 5], [5, 0, 0, 5], [10, 0, 0, 5], [20, 0, 0, 5], [30, 0, 0, 0]],
+              "contacts": [{"tick": 5, "id": 6, "x": 10.5, "y": 1.2, "speed": 5.0, "kind": "static:traffic_cone"}]}
+    rows = place_infractions(record, replay)
+    assert [(r["kind"], r["time"]) for r in rows] == [("collisions_layout", 0.25), ("vehicle_blocked", 0.4),
+                                                      ("outside_route_lanes", None)]
+    assert (rows[0]["x"], rows[0]["y"]) == (10.0, 1.0)
+    static = place_infractions(record, None)  # no recording: positions, no times
+    assert [r["time"] for r in static] == [None] * 3 and static[0]["x"] == 10.0
+
+
+def test_layout_scene_has_lanes_markings_devices_and_the_route():
+    layout = load_layout(ROOT / "scenarios" / "layouts" / "town01_open_lane_straight_02.json")
+    s = layout_scene(layout)
+    assert len(s["lanes"]) == len(layout.road.lanes) and len(s["devices"]) == len(layout.devices)
+    painted = [p for ln in s["lanes"] for side in ("left", "right") for p in ln[side]["painted"]]
+    assert painted and all(len(p) >= 2 for p in painted)
+    assert {ln[side]["line"] for ln in s["lanes"] for side in ("left", "right")} <= {
+        "none", "dashed_white", "solid_white", "solid_yellow", "double_yellow"}
+    x0, y0, x1, y1 = s["bounds"]
+    assert all(x0 <= x <= x1 and y0 <= y <= y1 for x, y in s["route"])
