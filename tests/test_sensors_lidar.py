@@ -134,7 +134,8 @@ def test_preview_cli(tmp_path):
                "--out", str(tmp_path), "--width", "192", "--height", "108"])
     assert rc == 0
     names = {p.name for p in tmp_path.iterdir()}
-    assert names == {"camera.png", "depth.png", "semantic.png", "lidar_bev.png", "lidar_raster.png"}
+    assert names == {"camera.png", "depth.png", "semantic.png", "lidar_bev.png", "lidar_bev_semantic.png",
+                     "lidar_range.png", "lidar_raster.png"}
     assert main(["sensors", "preview", "--layout", "nope", "--out", str(tmp_path)]) == 2
 
 

@@ -1,5 +1,6 @@
-"""`wzbench sensors preview`: camera / depth / semantic PNGs, a LiDAR bird's-eye PNG and the LiDAR raster for
-one layout and weather, from a pose on the route looking into the work zone."""
+"""`wzbench sensors preview`: camera / depth / semantic PNGs, LiDAR bird's-eye views (by height, by semantic tag),
+the LiDAR range image (wzbench.sensors.lidar_view) and the LiDAR raster for one layout and weather, from a pose
+on the route looking into the work zone."""
 from __future__ import annotations
 
 import math
@@ -48,20 +49,6 @@ def depth_png(depth: np.ndarray) -> np.ndarray:
     return np.stack([g, g, g], axis=-1)
 
 
-def bev_png(points: np.ndarray, tags: np.ndarray, size: int = 400, metres: float = 100.0) -> np.ndarray:
-    img = np.full((size, size, 3), 20, dtype=np.uint8)
-    mpp = metres / size
-    # x forward = up, y right = right, sensor at the bottom third
-    c = (points[:, 1] / mpp + size / 2).astype(int)
-    r = (size * 0.75 - points[:, 0] / mpp).astype(int)
-    ok = (c >= 0) & (c < size) & (r >= 0) & (r < size)
-    col = S.PALETTE[tags[ok]]
-    ground = np.isin(tags[ok], [S.ROAD, S.SHOULDER, S.OFFROAD])
-    col[ground] = (col[ground] * 0.45).astype(np.uint8)
-    img[r[ok], c[ok]] = col
-    return img
-
-
 def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768, height: int = 432,
                 seed: int = 0) -> list[Path]:
     from PIL import Image
@@ -86,13 +73,20 @@ def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768
     out.mkdir(parents=True, exist_ok=True)
     cam, lid = data["front"], data["lidar"]
     files = {"camera.png": cam["rgb"][..., [2, 1, 0]], "depth.png": depth_png(cam["depth"]),
-             "semantic.png": S.colourise(cam["semantic"]), "lidar_bev.png": bev_png(lid["points"], lid["tags"]),
-             "lidar_raster.png": (lid["raster"] * 255).astype(np.uint8)}
+             "semantic.png": S.colourise(cam["semantic"]), "lidar_raster.png": (lid["raster"] * 255).astype(np.uint8)}
     paths = []
     for name, img in files.items():
         p = out / name
         Image.fromarray(np.ascontiguousarray(img)).save(p)
         paths.append(p)
+    from wzbench.sensors.lidar import PRESETS
+    from wzbench.sensors.lidar_view import bev_picture, range_picture
+
+    cfg, z = PRESETS["perception"], specs[1].z  # the preview LiDAR: perception preset, mounted z m up
+    paths += [bev_picture(lid["points"], lid["tags"], out / "lidar_bev.png", "height", mount_z=z),
+              bev_picture(lid["points"], lid["tags"], out / "lidar_bev_semantic.png", "tag", mount_z=z),
+              range_picture(lid["points"], out / "lidar_range.png", cfg.channels, cfg.upper_fov, cfg.lower_fov,
+                            cfg.range, max(1, round(cfg.points_per_sweep / cfg.channels)))]
     return paths
 
 
