@@ -14,7 +14,7 @@ DEFAULT_DIR = Path("scenarios")
 def add_parser(subparsers) -> None:
     sc = subparsers.add_parser("scenarios", help="build or validate the work-zone scenario catalogue")
     sub = sc.add_subparsers(dest="scenarios_cmd", required=True)
-    b = sub.add_parser("build", help="generate the 76 layouts, the 228-route XML and the atlas")
+    b = sub.add_parser("build", help="generate the 76 layouts, their OpenDRIVE maps, the 228-route XML and the atlas")
     b.add_argument("--out", default=str(DEFAULT_DIR), help="output folder (default: scenarios)")
     b.add_argument("--no-atlas", action="store_true", help="skip the atlas pictures")
     b.set_defaults(func=cmd_build)
@@ -22,6 +22,10 @@ def add_parser(subparsers) -> None:
     v.add_argument("paths", nargs="*", help="layout JSON files, folders of them, or route XML files "
                                             "(default: scenarios/layouts and scenarios/workzoneplan228.xml)")
     v.set_defaults(func=cmd_validate)
+    o = sub.add_parser("opendrive", help="write scenarios/opendrive/<layout_id>.xodr from the layout files")
+    o.add_argument("--layouts", default=str(DEFAULT_DIR / "layouts"))
+    o.add_argument("--out", default=str(DEFAULT_DIR / "opendrive"))
+    o.set_defaults(func=cmd_opendrive)
     c = sub.add_parser("stats", help="print per-town / per-family / per-device counts (Markdown)")
     c.add_argument("--layouts", default=str(DEFAULT_DIR / "layouts"))
     c.set_defaults(func=cmd_stats)
@@ -35,12 +39,23 @@ def cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_opendrive(args: argparse.Namespace) -> int:
+    from wzbench.scenarios.opendrive import write_all
+
+    jsons, _ = _collect([args.layouts])
+    paths = write_all([load_layout(p) for p in jsons], args.out)
+    print(f"wrote {len(paths)} OpenDRIVE maps to {args.out}")
+    return 0
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from wzbench.scenarios.catalogue import build_catalogue_layouts, write_catalogue
+    from wzbench.scenarios.opendrive import write_all
 
     layouts = build_catalogue_layouts()
     write_catalogue(args.out, layouts, atlas=not args.no_atlas)
-    print(f"wrote {len(layouts)} layouts and {3 * len(layouts)} routes to {args.out}")
+    write_all(layouts, Path(args.out) / "opendrive")
+    print(f"wrote {len(layouts)} layouts, their OpenDRIVE maps and {3 * len(layouts)} routes to {args.out}")
     return cmd_validate(argparse.Namespace(paths=[str(Path(args.out) / "layouts"),
                                                    str(Path(args.out) / "workzoneplan228.xml")]))
 

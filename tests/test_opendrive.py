@@ -1,0 +1,110 @@
+"""OpenDRIVE maps: every layout's scenarios/opendrive/<layout_id>.xodr is current, loads in CARLA's own parser
+(carla.Map), has each layout lane with its width, lane centres within 0.05 m of the compiled world's, and every
+route waypoint (layout and route XML) on a driving lane."""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from wzbench import geometry as G
+from wzbench.scenarios.layout_io import load_layout
+from wzbench.scenarios.opendrive import build
+from wzbench.scenarios.routes_xml import load_routes
+from wzbench.sim.road import build_network
+
+carla = pytest.importorskip("carla")
+if not hasattr(carla, "Map"):
+    pytest.skip("needs the real carla package", allow_module_level=True)
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYOUTS = sorted((ROOT / "scenarios" / "layouts").glob("*.json"))
+TOL = 0.05
+
+
+def _compiled_centres(layout) -> dict[str, tuple[cKDTree, float]]:
+    """Each lane's centre line as the simulator compiles it (wzbench.sim.road: highway-env lanes through the
+    layout's centre points), sampled every 5 cm, by layout lane id."""
+    net, index = build_network(layout)
+    out = {}
+    for ln in layout.road.lanes:
+        hl = net.get_lane(index[ln.lane_id])
+        ends = np.array([hl.position(0.0, 0.0), hl.position(hl.length, 0.0)])
+        centre = G.as_points(ln.centre)
+        assert np.allclose(ends, centre[[0, -1]], atol=0.01), ln.lane_id  # the same line the world drives on
+        out[ln.lane_id] = (cKDTree(G.resample(centre, 0.05)), ln.width)
+    return out
+
+
+def _route_points() -> dict[str, list]:
+    pts: dict[str, list] = {}
+    for e in load_routes(ROOT / "scenarios" / "workzoneplan228.xml"):
+        pts.setdefault(e.layout_id, []).extend(e.waypoints)
+    return pts
+
+
+ROUTE_XML = _route_points()
+
+
+def _lane_types_at(m, p) -> set:
+    """Types of the lanes containing the point (to TOL) at its station. CARLA's own lane lookup works on chords
+    of up to 100 m, so on a wide arc it may name a neighbour lane or none (also within ~3 cm of a centre line):
+    the lane it names and two neighbours either side are measured exactly."""
+    loc = carla.Location(x=float(p[0]), y=float(p[1]))
+    w = m.get_waypoint(loc, project_to_road=True, lane_type=carla.LaneType.Any)
+    found, near = set(), [w]
+    for step in ("get_left_lane", "get_right_lane"):
+        c = w
+        for _ in range(2):
+            c = getattr(c, step)() if c is not None else None
+            near.append(c)
+    for c in near:
+        if c is not None and c.transform.location.distance(loc) <= c.lane_width / 2 + TOL:
+            found.add((c.lane_type, c.s))
+    return found
+
+
+def _on_route_lanes(m, p, span) -> bool:
+    """On a driving lane, or on the flush (painted) median inside the work zone: the town05 merge detours move
+    traffic onto the median's pavement, the only place a route leaves the map's driving lanes."""
+    found = _lane_types_at(m, p)
+    return any(t == carla.LaneType.Driving or t == carla.LaneType.Median and span[0] <= s <= span[1]
+               for t, s in found)
+
+
+@pytest.mark.parametrize("path", LAYOUTS, ids=[p.stem for p in LAYOUTS])
+def test_map_loads_and_matches_the_world(path):
+    layout = load_layout(path)
+    built = build(layout)
+    xodr = ROOT / "scenarios" / "opendrive" / f"{layout.layout_id}.xodr"
+    assert xodr.read_text() == built.text, "stale map: run `wzbench scenarios opendrive`"
+    header = ET.fromstring(built.text).find("header")
+    assert (int(header.get("revMajor")), int(header.get("revMinor"))) >= (1, 4)
+    m = carla.Map(layout.layout_id, xodr.read_text())
+    centres = _compiled_centres(layout)
+    seen: set[str] = set()
+    for w in m.generate_waypoints(1.0):  # driving lanes
+        lane_id = built.lanes[(w.road_id, w.lane_id)]
+        seen.add(lane_id)
+        tree, width = centres[lane_id]
+        loc = w.transform.location
+        assert tree.query([loc.x, loc.y])[0] < TOL, (lane_id, loc)
+        assert w.lane_width == pytest.approx(width, abs=1e-3)
+    assert seen == {ln.lane_id for ln in layout.road.lanes if ln.kind != "shoulder"}
+    for ln in layout.road.lanes:  # shoulders: lane type and width at their centre points
+        if ln.kind != "shoulder":
+            continue
+        for p in G.as_points(ln.centre)[1:-1:10]:
+            w = m.get_waypoint(carla.Location(x=p[0], y=p[1]), project_to_road=False, lane_type=carla.LaneType.Shoulder)
+            assert w is not None and built.lanes[(w.road_id, w.lane_id)] == ln.lane_id
+            assert w.lane_width == pytest.approx(ln.width, abs=1e-3)
+    route = list(layout.route.waypoints) + [[float(v) for v in p[:2]] for p in ROUTE_XML.get(layout.layout_id, [])]
+    els = layout.work_zone.elements  # the zone: first taper to the END ROAD WORK sign (MUTCD termination area)
+    span = (min(e.s_start for e in els if e.kind != "advance_sign"), max(e.s_end for e in els))
+    off = [p for p in route if not _on_route_lanes(m, p, span)]
+    assert not off, f"{len(off)} route points off the driving lanes, first {off[0]}"
+    objects = ET.fromstring(built.text).findall(".//objects/object")
+    assert len(objects) == len(layout.devices) + len(layout.props)
