@@ -316,6 +316,7 @@
        ["seed", rec.seed], ["trajectory hash", (rec.trajectory_hash || "–").slice(0, 16)]]
         .map(([k, v]) => el("div", {}, el("b", { text: k }), v === undefined || v === null ? "–" : String(v)))));
     if (rec.fault) app.append(el("p", { cls: "err", text: "fault: " + rec.fault }));
+    if (!ok) app.append(el("p", { cls: "note", id: "why", text: whyText(R) }));
     const player = new Replay(R, Lay);
     app.append(el("h2", { text: `Infractions (${R.infractions.length})` }), infractionTable(R, player));
     app.append(el("h2", { text: "Replay" }));
@@ -333,6 +334,20 @@
     }
     player.draw();
   };
+
+  /* One sentence: how the route ended, where, and the infractions before it. */
+  function whyText(R) {
+    const located = R.infractions.filter((f) => f.x !== null);
+    const parts = [`${R.row.status} (route completion ${fmt(R.row.rc, 1)} %)`];
+    const rp = R.replay;
+    if (rp) {
+      const e = rp.ego[rp.ego.length - 1];
+      parts.push(`the drive ended at t = ${fmt(rp.ticks[rp.ticks.length - 1] * DT, 1)} s at (${fmt(e[0], 1)}, ${fmt(e[1], 1)})`);
+    }
+    if (located.length) parts.push("infractions: " + located.map((f) =>
+      `${f.kind.replace(/_/g, " ")}${f.time !== null ? " at " + fmt(f.time, 1) + " s" : ""} at (${fmt(f.x, 1)}, ${fmt(f.y, 1)})`).join("; "));
+    return "Why it failed: " + parts.join("; ") + ". Click an infraction to see it on the map.";
+  }
 
   function infractionTable(R, player) {
     if (!R.infractions.length) return el("p", { cls: "muted", text: "none" });
@@ -485,12 +500,12 @@
         this.path(rp.ego.slice(i)); c.strokeStyle = "rgba(255,255,255,0.35)"; c.lineWidth = 1; c.stroke();
       }
       if (rp && this.show.agent) this.drawAgent();
-      if (this.show.markers) this.drawMarkers();
       if (e) {
         this.box(e[0], e[1], e[2], 4.9, 2.1, "#28dc5a", "#141414");
         const [u, v] = this.P(e[0] + 2.45 * Math.cos(e[2]), e[1] + 2.45 * Math.sin(e[2]));
         c.fillStyle = "#fff"; c.beginPath(); c.arc(u, v, Math.max(1.5, 0.4 * this.scale), 0, 7); c.fill();
       }
+      if (this.show.markers) this.drawMarkers();
       // scale bar
       const m = this.scale > 8 ? 5 : this.scale > 2 ? 20 : this.scale > 0.6 ? 50 : 200;
       c.fillStyle = "#fff"; c.fillRect(12, this.H - 18, m * this.scale, 4);
@@ -578,7 +593,7 @@
         const [u, v] = this.P(f.x, f.y), past = !this.rp || f.time === null || f.time <= t + 1e-6;
         const r = this.focusMark === f ? 11 : 8;
         c.beginPath(); c.arc(u, v, r, 0, 7); c.lineWidth = 2.5; c.strokeStyle = "#e0252f";
-        if (past) { c.fillStyle = "rgba(224,37,47,0.85)"; c.fill(); }
+        c.fillStyle = past ? "rgba(224,37,47,0.85)" : "rgba(224,37,47,0.25)"; c.fill();
         c.stroke();
         c.fillStyle = "#fff"; c.font = "bold 11px sans-serif"; c.textAlign = "center"; c.fillText(String(k + 1), u, v + 4);
         c.textAlign = "left";
@@ -623,7 +638,7 @@
         // label at the curve's lowest point inside the picture, where the curves are furthest apart
         const inside = cv.uv.filter(([u, v]) => u >= 0 && u < this.cam.width / k && v >= 0 && v < this.cam.height / k);
         const low = inside.length ? inside.reduce((a, b) => (b[1] > a[1] ? b : a)) : null;
-        if (low && cv.score !== null) labels.push([Math.min(low[0] * k, this.cam.width - 90), Math.min(low[1] * k, this.cam.height - 4) - 18 * (labels.length % 2), `${cv.label} ${fmt(cv.score, 2)}`, CURVE[cv.kind]]);
+        if (low && cv.score !== null) labels.push([Math.min(low[0] * k, this.cam.width - 110), Math.min(low[1] * k, this.cam.height - 4) - 18 * (labels.length % 2), `${cv.label} ${fmt(cv.score, 2)}${cv.selected ? " ✓ driven" : ""}`, CURVE[cv.kind]]);
       }
       c.font = "bold 12px sans-serif";
       for (const [u, v, text, col] of labels) {
