@@ -33,9 +33,10 @@ from scipy.interpolate import CubicSpline
 
 from agents.control import BFPPController
 from agents.tfpp.bev import lidar_to_vehicle
-from wzbench.agent import (GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec, gnss_to_xy, world_to_ego,
-                           yaw_from_compass)
+from wzbench.agent import (GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec, check_config_keys, gnss_to_xy,
+                           world_to_ego, yaw_from_compass)
 from wzbench.control import Control
+from wzbench.errors import InputError
 from wzbench.geometry import cumulative_length, resample
 
 GROUND_H = 0.2
@@ -313,6 +314,13 @@ def lane_centre(points_vehicle: np.ndarray, frame: RoadFrame) -> np.ndarray | No
 class RulesAgent:
     track = SENSORS
     decision_hz = 10.0
+
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: only the key `grouping`, chain or hull."""
+        check_config_keys(config, ("grouping",), "rules")
+        if config.get("grouping", "chain") not in ("chain", "hull"):
+            raise InputError("--agent-config", "grouping", f"{config['grouping']!r} is not one of chain, hull")
 
     def __init__(self, grouping: str = "chain", **_):
         self.grouping = grouping

@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from wzbench.scenarios import model as M  # noqa: E402
-from wzbench.scenarios.layout_io import load_layout  # noqa: E402
+from wzbench.scenarios.layout_io import layout_path, load_layout  # noqa: E402
 from wzbench.sim import compile  # noqa: E402
 from wzbench.sim.driver import RouteFollower  # noqa: E402
 from wzbench.sim.road import build_network, build_paths  # noqa: E402
@@ -41,7 +41,7 @@ N_TRAFFIC = 5
 def pick_layout(spec: str | None) -> M.Layout:
     if spec:
         p = Path(spec)
-        return load_layout(p if p.exists() else ROOT / "scenarios" / "layouts" / f"{spec}.json")
+        return load_layout(p if p.exists() else layout_path(spec, ROOT / "scenarios" / "layouts", "--layout", spec))
     best = None
     for f in sorted(glob.glob(str(ROOT / "scenarios" / "layouts" / "*.json"))):
         lay = load_layout(f)

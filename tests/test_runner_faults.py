@@ -162,6 +162,9 @@ def test_parent_watchdog_ends_an_agent_deaf_to_its_alarm(tmp_path):
     LocalPoolExecutor(1, Watchdog(agent=0.3, grace=0.5, stall=30.0)).run(tasks, on_done)
     assert got["RouteScenario_0_rep0"]["status"] == "Failed - Agent crashed"
     assert got["RouteScenario_0_rep0"]["fault"].startswith("watchdog: run_step")
+    ended = got["RouteScenario_0_rep0"]  # the ticks and times that ran before the watchdog ended the worker
+    assert ended["ticks"] == FAULT_TICK and ended["meta"]["duration_game"] == FAULT_TICK * 0.05
+    assert ended["meta"]["duration_system"] > 0.3
     assert got["RouteScenario_1_rep0"]["status"] == "Perfect"  # a fresh worker took the next route
 
 
@@ -170,6 +173,7 @@ def test_agent_killing_its_worker_is_isolated(tmp_path, agent):
     doc, recs, code = run(tmp_path, agent, workers=1)
     bad = recs["RouteScenario_0_rep0"]
     assert bad["status"] == "Failed - Agent crashed" and "worker died (signal 9)" in bad["fault"]
+    assert bad["ticks"] == FAULT_TICK and bad["meta"]["duration_system"] > 0.0
     assert recs["RouteScenario_1_rep0"]["status"] == "Perfect"
     assert code == 0
 

@@ -40,7 +40,9 @@ def test_state_sensors_match_the_ego(world):
     xy = gnss_to_xy(obs["gnss"][1][None])[0]
     assert xy == pytest.approx([e.x + math.cos(e.yaw), e.y + math.sin(e.yaw)], abs=1e-4)  # mounted 1 m ahead
     gt = obs["gt"][1]
-    assert gt.layout is lay and gt.ego is e and gt.time == w.time
+    assert gt.time == w.time and (gt.ego.x, gt.ego.y, gt.ego.yaw, gt.ego.speed) == (e.x, e.y, e.yaw, e.speed)
+    assert gt.layout is not lay and gt.layout.layout_id == lay.layout_id  # the route's own copy, not the world's
+    assert gt.ego is not e and len(gt.devices) == len(w.devices)
 
 
 def test_camera_without_a_renderer_is_invalid_sensors(world, monkeypatch):

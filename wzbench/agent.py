@@ -6,25 +6,30 @@ An agent is any object with::
     decision_hz: float             # optional, 20 (every tick) by default; 10 -> called every other tick
     sensors() -> list[SensorSpec | dict]
     setup(plan: RoutePlan, config: dict) -> None
+    check_config(config: dict) -> None   # optional classmethod, run once before any route (InputError)
     run_step(obs: Observation, timestamp: float) -> wzbench.control.Control
     destroy() -> None
 
 `obs` maps a sensor id to ``(frame, data)`` like the CARLA leaderboard's ``input_data``: camera uint8
 (H, W, 4) BGRA, LiDAR float32 (N, 4), GNSS [lat, lon, alt], IMU [acc xyz, gyro xyz, compass], speedometer
 ``{"speed": m/s}`` and, on the MAP track only, the privileged ``sensor.privileged.ground_truth`` whose data is a
-:class:`GroundTruth` view of the live world and its layout.
+:class:`GroundTruth` snapshot (wzbench.privileged: sealed copies, never the live world).
+
+Everything an agent receives is a copy or read-only: sensor arrays and the route plan's arrays have
+``writeable=False``, specs and snapshots are frozen dataclasses, the config is the route's own deep copy.
 
 Agents are named: :func:`resolve_agent` turns ``expert`` / ``map_follower`` / ``bfpp_cam`` ... or
 ``path/to/file.py:ClassName`` into an :class:`AgentSpec`; modules are imported only when resolved.
 """
 from __future__ import annotations
 
+import copy
 import importlib
 import importlib.util
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -33,6 +38,7 @@ import numpy as np
 from wzbench.control import Control
 from wzbench.errors import InputError
 from wzbench.geometry import cumulative_length, headings, project_points, wrap_angle
+from wzbench.privileged import GroundTruth, read_only  # noqa: F401  (GroundTruth: part of this API)
 from wzbench.scenarios.model import COMMANDS
 
 # --------------------------------------------------------------------------------------------------- tracks
@@ -123,7 +129,9 @@ def validate_sensors(specs, track: str) -> list[SensorSpec]:
                     raise SensorError(f"{where}: {name} must be an integer in [1, {MAX_CAMERA_PX}], got {v!r}")
             if not isinstance(spec.fov, (int, float)) or isinstance(spec.fov, bool) or not 1 <= spec.fov <= 179:
                 raise SensorError(f"{where}: fov must be in [1, 179] degrees, got {spec.fov!r}")
-        out.append(spec)
+        if not isinstance(spec.params, Mapping):
+            raise SensorError(f"{where}: params must be a mapping, got {type(spec.params).__name__}")
+        out.append(replace(spec, params=copy.deepcopy(dict(spec.params))))  # the harness's own copy
     return out
 
 
@@ -174,36 +182,6 @@ class Observation(Mapping):
 
     def __repr__(self):
         return f"Observation(frame={self.frame}, timestamp={self.timestamp:.2f}, sensors={list(self._data)})"
-
-
-class GroundTruth:
-    """Privileged read-only view handed to MAP-track agents: the layout and the live world state."""
-
-    __slots__ = ("layout", "_world")
-
-    def __init__(self, layout, world):
-        self.layout = layout
-        self._world = world
-
-    @property
-    def ego(self):
-        return self._world.ego
-
-    @property
-    def traffic(self):
-        return self._world.traffic
-
-    @property
-    def devices(self):
-        return self._world.devices
-
-    @property
-    def props(self):
-        return self._world.props
-
-    @property
-    def time(self) -> float:
-        return self._world.time
 
 
 # --------------------------------------------------------------------------------------- frames and GNSS
@@ -301,7 +279,8 @@ def make_route_plan(waypoints, commands, spacing: float = PLAN_SPACING_M, map_la
     pts = xy[idx]
     if map_lanes:
         pts = snap_to_map_lanes(pts, headings(xy)[idx], map_lanes)
-    return RoutePlan(xy=pts, commands=cmd[idx], gnss=xy_to_gnss(pts), length=float(s[-1]))
+    return RoutePlan(xy=read_only(pts), commands=read_only(cmd[idx]), gnss=read_only(xy_to_gnss(pts)),
+                     length=float(s[-1]))
 
 
 def snap_to_map_lanes(points: np.ndarray, yaws: np.ndarray, lanes, max_heading_deg: float = 60.0) -> np.ndarray:
@@ -461,6 +440,28 @@ class AgentSpec:
         cfg = dict(self.defaults)
         cfg.update(overrides or {})
         return cfg
+
+    def check_config(self, config: dict) -> None:
+        """Run the class's optional ``check_config(config)`` classmethod once, before any route: it checks the
+        keys it takes and the files they name (weights ...) and raises InputError; any other exception it raises
+        is reported as one too. A class without the hook accepts any config."""
+        hook = getattr(self.load_class(), "check_config", None)
+        if hook is None:
+            return
+        try:
+            hook(dict(config))
+        except InputError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a bad config is the user's input, never a traceback
+            raise InputError("--agent-config", self.name, f"{type(exc).__name__}: {exc}") from None
+
+
+def check_config_keys(config: dict, allowed, agent: str) -> None:
+    """InputError for the first key of `config` not in `allowed` (for agents' ``check_config`` hooks)."""
+    for key in config:
+        if key not in allowed:
+            names = ", ".join(sorted(allowed)) or "none"
+            raise InputError("--agent-config", str(key), f"not a config key of {agent} (allowed: {names})")
 
 
 def resolve_agent(name: str) -> AgentSpec:

@@ -56,7 +56,7 @@ def layouts_dir() -> Path:
 
 def resolve_layout(spec) -> M.Layout:
     """Layout object, id, or path -> Layout (InputError naming the config field otherwise)."""
-    from wzbench.scenarios.layout_io import load_layout
+    from wzbench.scenarios.layout_io import layout_path, load_layout
     from wzbench.sim.synthetic import closure_layout
 
     if isinstance(spec, M.Layout):
@@ -70,7 +70,7 @@ def resolve_layout(spec) -> M.Layout:
             return load_layout(p)
         if str(spec) == "synthetic_closure":
             return closure_layout()
-        cand = layouts_dir() / f"{spec}.json"
+        cand = layout_path(str(spec), layouts_dir(), "env config", "layout")
         if cand.exists():
             return load_layout(cand)
         known = sorted(f.stem for f in layouts_dir().glob("*.json"))

@@ -21,23 +21,37 @@ from agents.bfpp.agent import BFPPAgent
 from agents.onnx_backend import weights_provenance
 from agents.bfpp.train import normalise
 from agents.control import BFPPController
+from wzbench.agent import check_config_keys
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 DEFAULT_WEIGHTS = {"distinct": WEIGHTS_DIR / "bf_distinct_tiny.pt", "integrated": WEIGHTS_DIR / "bf_integrated_tiny.pt"}
 
 
+def weights_file(variant: str, weights: str | None = None) -> Path:
+    """The BF weights of a variant: `weights`, else $WZBENCH_BF_<VARIANT>_WEIGHTS, else the shipped file;
+    InputError when it does not exist."""
+    if variant not in DEFAULT_WEIGHTS:
+        raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+    path = Path(weights or os.environ.get(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+    if not path.exists():
+        raise InputError(str(path), "<file>", f"BF weights not found (train with `wzbench-train bf --model bf-{variant}`)")
+    return path
+
+
 class BFAgent(BFPPAgent):
     decision_hz = 10.0
+    VARIANT = "distinct"
+
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: no --agent-config keys (weights from WZBENCH_BF_<VARIANT>_WEIGHTS); the file exists."""
+        check_config_keys(config, (), cls.__name__)
+        weights_file(cls.VARIANT)
 
     def __init__(self, variant: str = "distinct", weights: str | None = None, threads: int = 1, **_):
-        if variant not in DEFAULT_WEIGHTS:
-            raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+        self.weights = weights_file(variant, weights)
         self.variant = variant
-        self.weights = Path(weights or os.environ.get(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
-        if not self.weights.exists():
-            raise InputError(str(self.weights), "<file>",
-                             f"BF weights not found (train with `wzbench-train bf --model bf-{variant}`)")
         torch.set_num_threads(max(1, int(threads)))
         self.model, _ = load_model(self.weights)
         if self.model.cfg.variant != variant:
@@ -62,6 +76,8 @@ class BFAgent(BFPPAgent):
 class BFDistinctAgent(BFAgent):
     """Registry `bf_distinct` (BF-DistinctPlanner)."""
 
+    VARIANT = "distinct"
+
     def __init__(self, **kw):
         kw.pop("variant", None)
         super().__init__(variant="distinct", **kw)
@@ -69,6 +85,8 @@ class BFDistinctAgent(BFAgent):
 
 class BFIntegratedAgent(BFAgent):
     """Registry `bf_integrated` (BF-IntegratedPlanner)."""
+
+    VARIANT = "integrated"
 
     def __init__(self, **kw):
         kw.pop("variant", None)

@@ -18,10 +18,10 @@ import torch
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.train import load_model, normalise
-from agents.onnx_backend import onnx_model, weights_provenance
+from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
 from agents.control import BFPPController
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
-                           SensorSpec, gnss_to_xy, yaw_from_compass)
+                           SensorSpec, check_config_keys, gnss_to_xy, yaw_from_compass)
 from wzbench.control import Control
 from wzbench.errors import InputError
 
@@ -29,19 +29,34 @@ WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_lidar_tiny.pt"}
 
 
+def weights_file(variant: str, weights: str | None = None) -> Path:
+    """The BF++ weights a variant drives with: `weights`, else $WZBENCH_BFPP_<VARIANT>_WEIGHTS, else the shipped
+    file; InputError when it does not exist."""
+    if variant not in DEFAULT_WEIGHTS:
+        raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+    path = Path(weights or os.environ.get(f"WZBENCH_BFPP_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+    if not path.exists():
+        raise InputError(str(path), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
+    return path
+
+
 class BFPPAgent:
     track = SENSORS
     decision_hz = 10.0
+    VARIANT = "camera"
+
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: no --agent-config keys (weights and backend come from WZBENCH_* variables), the
+        weights file exists and the backend name is known."""
+        check_config_keys(config, (), cls.__name__)
+        weights_file(cls.VARIANT)
+        resolve_backend(None)
 
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
-        if variant not in DEFAULT_WEIGHTS:
-            raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
+        self.weights = weights_file(variant, weights)
         self.variant = variant
-        self.weights = Path(weights or os.environ.get(f"WZBENCH_BFPP_{variant.upper()}_WEIGHTS",
-                                                      DEFAULT_WEIGHTS[variant]))
-        if not self.weights.exists():
-            raise InputError(str(self.weights), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
         torch.set_num_threads(max(1, int(threads)))
         self.model, ck = load_model(self.weights)
         self.thresholds = thresholds_of(ck)  # objectness per type (calibrated on the training split, if stored)
@@ -138,12 +153,16 @@ class BFPPAgent:
 class BFPPCameraAgent(BFPPAgent):
     """Registry `bfpp_cam`."""
 
+    VARIANT = "camera"
+
     def __init__(self, **kw):
         super().__init__(variant="camera", **kw)
 
 
 class BFPPCameraLidarAgent(BFPPAgent):
     """Registry `bfpp_lidar` / `bfpp_camlidar`."""
+
+    VARIANT = "camera_lidar"
 
     def __init__(self, **kw):
         super().__init__(variant="camera_lidar", **kw)

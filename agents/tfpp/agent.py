@@ -18,28 +18,41 @@ import numpy as np
 import torch
 
 from agents.bfpp.train import normalise
-from agents.onnx_backend import onnx_model, weights_provenance
+from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
 from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController
 from agents.tfpp.data import command_index
 from agents.tfpp.train import load_model
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, COMMAND_NAMES, RouteTracker, SensorSpec,
-                           gnss_to_xy, yaw_from_compass)
+                           check_config_keys, gnss_to_xy, yaw_from_compass)
 from wzbench.control import Control
 from wzbench.errors import InputError
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "tfpp_tiny.pt"
 
 
+def weights_file(weights: str | None = None) -> Path:
+    """`weights`, else $WZBENCH_TFPP_WEIGHTS, else the shipped file; InputError when it does not exist."""
+    path = Path(weights or os.environ.get("WZBENCH_TFPP_WEIGHTS", DEFAULT_WEIGHTS))
+    if not path.exists():
+        raise InputError(str(path), "<file>", "TF++-style weights not found (train with `wzbench-train tfpp`, "
+                         "or set WZBENCH_TFPP_WEIGHTS)")
+    return path
+
+
 class TFPPAgent:
     track = SENSORS
     decision_hz = 10.0
 
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: only the key `weights`; the weights file exists; the backend name is known."""
+        check_config_keys(config, ("weights",), cls.__name__)
+        weights_file(config.get("weights"))
+        resolve_backend(None)
+
     def __init__(self, weights: str | None = None, threads: int = 1, backend: str | None = None, **_):
-        self.weights = Path(weights or os.environ.get("WZBENCH_TFPP_WEIGHTS", DEFAULT_WEIGHTS))
-        if not self.weights.exists():
-            raise InputError(str(self.weights), "<file>", "TF++-style weights not found (train with "
-                             "`wzbench-train tfpp`, or set WZBENCH_TFPP_WEIGHTS)")
+        self.weights = weights_file(weights)
         torch.set_num_threads(max(1, int(threads)))
         self.backend_choice = backend
         self.model, _ = load_model(self.weights)

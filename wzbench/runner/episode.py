@@ -6,6 +6,7 @@ simulator or the harness is `Simulation crashed`, which the executors re-run und
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 import signal
@@ -148,12 +149,13 @@ class TrajectoryHash:
 
 
 def fault_record(task: RouteTask, reason: str, fault: str, route_length: float = 0.0,
-                 duration_system: float = 0.0) -> dict:
-    """Record for a route that produced no drive at all (set-up failure, crash before the first tick, watchdog)."""
+                 duration_system: float = 0.0, ticks: int = 0) -> dict:
+    """Record for a route that ended without its own record (set-up failure, crash before the first tick, a
+    worker killed by the watchdog or dead): `ticks` and `duration_system` say how far it ran."""
     return make_record(route_id=task.route_id, repetition=task.repetition, scenario_name=task.scenario_name,
                        weather_id=task.weather_id, town=task.town, infractions={}, rc=0.0, outside_pct=0.0,
-                       target_reached=False, failure=reason, route_length=route_length, duration_game=0.0,
-                       duration_system=duration_system, extras=_extras(task, {}, None, 0.0, 0, fault, None))
+                       target_reached=False, failure=reason, route_length=route_length, duration_game=ticks * DT,
+                       duration_system=duration_system, extras=_extras(task, {}, None, 0.0, ticks, fault, None))
 
 
 def _extras(task: RouteTask, work_zone: dict, traj_hash: str | None, outside_pct: float, ticks: int, fault: str,
@@ -219,7 +221,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 specs = []
             info["sensors"] = [s.type for s in specs]
             if reason is None:
-                config = dict(task.agent_config)
+                config = copy.deepcopy(dict(task.agent_config))  # the route's own: nothing shared across routes
                 config.setdefault("seed", task.seed)
                 config.setdefault("route_id", task.route_id)
                 config.setdefault("weather_id", task.weather_id)

@@ -118,10 +118,14 @@ class _Worker:
 
     def send(self, task: RouteTask) -> None:
         now = time.monotonic()
-        self.shared[0], self.shared[1], self.shared[2] = PHASE_IDLE, now, now
+        self.shared[0], self.shared[1], self.shared[2], self.shared[3] = PHASE_IDLE, now, now, 0.0
         self.task = task
         self.sent = now
         self.conn.send(task)
+
+    def progress(self, now: float) -> dict:
+        """How far the current route ran: its last published tick and the wall time since it was sent."""
+        return {"ticks": int(self.shared[3]), "duration_system": now - self.sent}
 
     def kill(self) -> None:
         if self.proc.is_alive():
@@ -199,17 +203,18 @@ class LocalPoolExecutor:
                         if not w.proc.is_alive():
                             code = w.proc.exitcode
                             why = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-                            result = (fault_record(task, _phase_reason(w.shared[0]), f"worker died ({why})"), {})
+                            result = (fault_record(task, _phase_reason(w.shared[0]), f"worker died ({why})",
+                                                   **w.progress(now)), {})
                             w.kill()
                             pool[i] = None
                         else:
                             overdue = self._overdue(w, now)
                             if overdue is None:
                                 continue
-                            phase = w.shared[0]
+                            phase, ran = w.shared[0], w.progress(now)
                             w.kill()
                             pool[i] = None
-                            result = (fault_record(task, _phase_reason(phase), overdue), {})
+                            result = (fault_record(task, _phase_reason(phase), overdue, **ran), {})
                     else:
                         w.task = None
                     retry = on_done(task, *result)
@@ -265,7 +270,8 @@ class RayExecutor:
                         ray.cancel(ref, force=True)
                         inflight.pop(ref)
                         finished.append((task, (fault_record(task, C.SIM_CRASHED,
-                                                             f"watchdog: route ran longer than {now - t0:.0f} s"), {})))
+                                                             f"watchdog: route ran longer than {now - t0:.0f} s",
+                                                             duration_system=now - t0), {})))
                 for task, result in finished:
                     retry = on_done(task, *result)
                     if retry is not None:

@@ -3,25 +3,39 @@
 Speedometer, IMU, GNSS and the privileged ground truth come from the ego state here; cameras and LiDARs are
 rendered by ``wzbench.sensors`` (``Renderer(specs, layout=, weather=<weather id>, seed=).render(world) ->
 {sensor id: array}``, docs/contracts.md), imported only when an agent asks for a camera or a LiDAR.
+Everything handed over is sealed (:func:`sealed`, wzbench.privileged): no write by an agent reaches the world.
 """
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 
-from wzbench.agent import (CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, SPEEDOMETER, GroundTruth, Observation,
-                           SensorError, SensorSpec, compass_from_yaw, xy_to_gnss)
+from wzbench.agent import (CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, SPEEDOMETER, Observation, SensorError, SensorSpec,
+                           compass_from_yaw, xy_to_gnss)
 from wzbench.geometry import wrap_angle
+from wzbench.privileged import GroundTruthSource
 
 GRAVITY = 9.81
+
+
+def sealed(value):
+    """What an agent may hold but not write: arrays become read-only (in place: each is this tick's own, fresh
+    output), dicts read-only mappings; anything else passes as is (frozen snapshots, floats)."""
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+        return value
+    if isinstance(value, dict):
+        return MappingProxyType({k: sealed(v) for k, v in value.items()})
+    return value
 
 
 class Observer:
     def __init__(self, specs: list[SensorSpec], world, layout, weather: str, seed: int):
         self.specs = specs
         self.world = world
-        self.ground_truth = GroundTruth(layout, world)
+        self.ground_truth = GroundTruthSource(layout, world) if any(s.type == GROUND_TRUTH for s in specs) else None
         rendered = [s for s in specs if s.type in (CAMERA, LIDAR)]
         self.renderer = None
         if rendered:
@@ -50,7 +64,7 @@ class Observer:
         for spec in self.specs:
             t = spec.type
             if t == SPEEDOMETER:
-                value = {"speed": float(ego.speed)}
+                value = MappingProxyType({"speed": float(ego.speed)})
             elif t == IMU:
                 value = np.array([ego.accel, ego.speed * yaw_rate, GRAVITY, 0.0, 0.0, yaw_rate,
                                   compass_from_yaw(ego.yaw)], dtype=np.float64)
@@ -61,8 +75,8 @@ class Observer:
                 value = xy_to_gnss([[x, y]])[0]
                 value[2] = spec.z
             elif t == GROUND_TRUTH:
-                value = self.ground_truth
+                value = self.ground_truth.snapshot()
             else:
                 value = images[spec.id]
-            data[spec.id] = (frame, value)
+            data[spec.id] = (frame, sealed(value))
         return Observation(frame, timestamp, data)

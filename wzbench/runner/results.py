@@ -25,7 +25,7 @@ CSV_COLUMNS = ("route_id", "repetition", "layout_id", "town", "family", "device_
                "collisions_vehicle", "collisions_pedestrian", "device_strikes", "device_strikes_by_type",
                "outside_route_lanes_pct", "time_in_closed_area", "zone_mean_speed", "zone_speed_limit",
                "min_device_clearance", "duration_game", "duration_system", "sensor_ms", "agent_ms", "trajectory_hash",
-               "seed", "attempts", "video")
+               "seed", "attempts", "video", "fault")
 
 
 class ResultsStore:
@@ -162,6 +162,9 @@ def _csv_value(rec: dict, col: str):
         return rec["meta"][col]
     if col in ("sensor_ms", "agent_ms"):
         return (rec.get("timing") or {}).get(col, "")
+    if col == "fault":
+        lines = (rec.get("fault") or "").splitlines()
+        return lines[0] if lines else ""
     v = rec.get(col)
     return "" if v is None else v
 

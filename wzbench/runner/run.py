@@ -21,7 +21,8 @@ from wzbench.runner import criteria as C
 from wzbench.runner import scoring as S
 from wzbench.runner.episode import RouteTask
 from wzbench.runner.executor import InProcessExecutor, LocalPoolExecutor, RayExecutor, Watchdog
-from wzbench.runner.results import ResultsStore, format_table
+from wzbench.runner.outdir import OutDirLock, check_out_dir, remove_stale_temp
+from wzbench.runner.results import RESULTS, ROUTES_CSV, SUMMARY, ResultsStore, format_table
 
 MAX_RERUNS = 2  # extra attempts for `Simulation crashed`
 
@@ -40,7 +41,7 @@ class RunOptions:
     resume: bool = False
     videos: str = "none"
     tick_cap: int = C.DEFAULT_TICK_CAP
-    agent_config: str | None = None  # path to a JSON object passed to setup()
+    agent_config: str | None = None  # a JSON object (inline or a file's path) passed to setup()
     agent_timeout: float = 60.0
     setup_timeout: float = 300.0
     stall_timeout: float = 120.0
@@ -75,17 +76,22 @@ def _check_options(o: RunOptions) -> None:
             raise InputError("--executor", "ray", "Ray is not installed (pip install 'wzbench[ray]')") from None
 
 
-def _agent_config(path: str | None) -> dict:
-    if not path:
+def _agent_config(text: str | None) -> dict:
+    """--agent-config: a JSON object inline (text starting with '{' or '[') or the path of a file holding one."""
+    if text is None:
         return {}
+    inline = text.lstrip()[:1] in ("{", "[")
+    source = "--agent-config" if inline else text
+    if not text.strip():
+        raise InputError("--agent-config", "''", "empty (a JSON object, or the path of a file holding one)")
     try:
-        data = json.loads(Path(path).read_text())
+        data = json.loads(text if inline else Path(text).read_text())
     except OSError as exc:
-        raise InputError(path, "<file>", f"cannot read agent config ({exc.strerror})") from None
+        raise InputError(text, "<file>", f"cannot read agent config ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
-        raise InputError(path, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
+        raise InputError(source, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
     if not isinstance(data, dict):
-        raise InputError(path, "<root>", "the agent config must be a JSON object")
+        raise InputError(source, "<root>", "the agent config must be a JSON object")
     return data
 
 
@@ -103,16 +109,18 @@ def _layout_meta(path: Path, routes_file: str, route_id: int) -> dict:
 
 
 def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], list[dict]]:
+    from wzbench.scenarios.layout_io import layout_path, layouts_dir_of
     from wzbench.scenarios.routes_xml import load_routes
 
     entries = load_routes(o.routes, o.route_ids)
-    layouts_dir = Path(o.routes).parent / "layouts"
+    layouts_dir = layouts_dir_of(o.routes)
     config = agent.config(_agent_config(o.agent_config))
+    agent.check_config(config)
     meta_cache: dict[str, dict] = {}
     tasks, schedule = [], []
     video_dir = str(Path(o.out) / "videos") if o.out else None
     for e in entries:
-        path = layouts_dir / f"{e.layout_id}.json"
+        path = layout_path(e.layout_id, layouts_dir, o.routes, f"route {e.route_id}.scenario.layout")
         meta = meta_cache.get(e.layout_id)
         if meta is None:
             meta = meta_cache[e.layout_id] = _layout_meta(path, o.routes, e.route_id)
@@ -160,13 +168,27 @@ class _Progress:
 
 
 def run_benchmark(o: RunOptions) -> tuple[dict, int]:
-    """Run (or resume) a benchmark; returns (summary, exit code: 0, or 1 when the coverage gate fails)."""
+    """Run (or resume) a benchmark; returns (summary, exit code: 0, or 1 when the coverage gate fails).
+
+    Everything the harness is given (options, agent name / file / class and its config, route file, layouts,
+    output folder) is checked before anything is written: a fault there is an InputError, never a route's
+    status. The output folder is then locked for the whole run (wzbench.runner.outdir)."""
     _check_options(o)
+    o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
+    out = check_out_dir(o.out)
     agent = resolve_agent(o.agent)
     if not Path(o.routes).is_file():
         raise InputError(o.routes, "<file>", "route file not found")
-    o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
     tasks, schedule = build_schedule(o, agent)
+    if (out / RESULTS).exists() and not o.resume:
+        raise InputError(str(out / RESULTS), "<file>", "results already exist; pass --resume to continue them "
+                         "or choose another --out")
+    with OutDirLock(out):
+        remove_stale_temp(out, (RESULTS, ROUTES_CSV, SUMMARY))
+        return _run_locked(o, tasks, schedule)
+
+
+def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict]) -> tuple[dict, int]:
     header = {"protocol": PROTOCOL, "agent": o.agent, "track": None, "routes_file": str(o.routes),
               "route_ids": o.route_ids or "all", "repetitions": o.repetitions, "base_seed": o.seed,
               "tick_cap": o.tick_cap, "scheduled": len(schedule)}
@@ -185,8 +207,10 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
         store.add(record, info.get("sensors"), info.get("track"), info.get("provenance"))
         progress.step()
         sc = record["scores"]
+        fault = (record.get("fault") or "").splitlines()
         progress.line(f"{task.key:<26} {record['status']:<40} DS {sc['score_composed']:6.2f}  "
-                      f"RC {sc['score_route']:6.2f}  {record['meta']['duration_system']:6.1f}s")
+                      f"RC {sc['score_route']:6.2f}  {record['meta']['duration_system']:6.1f}s"
+                      + (f"  fault: {fault[0][:160]}" if fault else ""))
         return None
 
     watchdog = Watchdog(setup=o.setup_timeout, agent=o.agent_timeout, stall=o.stall_timeout)

@@ -2,6 +2,10 @@
 
 `load_layout(path)` either returns a fully typed :class:`Layout` or raises :class:`InputError` naming the
 file, the field path (e.g. ``devices[3].type``) and what is allowed.
+
+Layout ids become file names by one rule only, :func:`layout_path`: an id matches ``^[a-z0-9][a-z0-9_]*$`` and
+names ``<id>.json`` directly in a layouts folder (a route file's folder is ``<xml dir>/layouts``), so no id can
+reach a file outside that folder.
 """
 from __future__ import annotations
 
@@ -18,6 +22,9 @@ from wzbench.errors import InputError
 from wzbench.scenarios import model as M
 
 _FLOAT_DIGITS = 4
+LAYOUT_ID_RULE = "^[a-z0-9][a-z0-9_]*$"
+_LAYOUT_ID = re.compile(r"[a-z0-9][a-z0-9_]*")
+LAYOUTS_FOLDER = "layouts"
 
 # enumerated string fields: (dataclass, field) -> allowed values
 _ENUMS: dict[tuple[type, str], tuple] = {
@@ -172,6 +179,25 @@ def _check_semantics(layout: M.Layout, source: str) -> None:
         if not (isinstance(cmd, list) and len(cmd) == 2 and isinstance(cmd[0], int) and cmd[1] in M.COMMANDS):
             raise InputError(source, f"route.commands[{i}]",
                              f"expected [waypoint_index, command] with command in {', '.join(M.COMMANDS)}")
+
+
+def check_layout_id(value, source: str, field: str) -> str:
+    """`value` if it is a layout id (:data:`LAYOUT_ID_RULE`, at most 128 characters), else InputError."""
+    if not isinstance(value, str) or len(value) > 128 or not _LAYOUT_ID.fullmatch(value):
+        raise InputError(source, field, f"{value!r} is not a layout id (allowed: {LAYOUT_ID_RULE}, the name of a "
+                                        "file directly in the layouts folder)")
+    return value
+
+
+def layout_path(layout_id: str, root: str | os.PathLike, source: str = "layout", field: str = "layout") -> Path:
+    """The file of `layout_id` in the layouts folder `root`; InputError (naming `source` and `field`) for an id
+    that breaks the rule. The file need not exist."""
+    return Path(root) / f"{check_layout_id(layout_id, source, field)}.json"
+
+
+def layouts_dir_of(routes_file: str | os.PathLike) -> Path:
+    """The layouts folder a route file's ids refer to: ``<xml dir>/layouts``."""
+    return Path(routes_file).parent / LAYOUTS_FOLDER
 
 
 def load_layout(path: str | os.PathLike) -> M.Layout:

@@ -9,6 +9,7 @@ import numpy as np
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
+from wzbench.scenarios.layout_io import check_layout_id
 
 WAYPOINT_STEP = 2  # every 2nd dense (1 m) route point goes into the XML
 WEATHER_FIELDS = ("cloudiness", "precipitation", "precipitation_deposits", "wetness", "wind_intensity",
@@ -64,8 +65,11 @@ def routes_to_xml(layouts: list[M.Layout]) -> str:
 
 def parse_subset(subset: str | None, available: list[int], source: str = "--route-ids") -> list[int]:
     """'0-11,40' -> [0..11, 40]; every id must exist in `available`."""
-    if subset is None or str(subset).strip() in ("", "all"):
+    if subset is None or str(subset).strip() == "all":
         return list(available)
+    if not str(subset).strip():
+        raise InputError(source, repr(str(subset)), "empty: give ids and ranges like '0-11,40', or 'all' (or leave "
+                                                    "the option out) for every route")
     have = set(available)
     out: list[int] = []
     for part in str(subset).split(","):
@@ -138,6 +142,7 @@ def load_routes(xml_path: str | os.PathLike, subset: str | None = None) -> list[
         lay = sc.find("layout")
         if lay is None or not lay.get("value"):
             raise InputError(source, f"{where}.scenario.layout", "missing layout value")
+        check_layout_id(lay.get("value"), source, f"{where}.scenario.layout")
         tp = sc.find("trigger_point")
         if tp is None:
             raise InputError(source, f"{where}.scenario.trigger_point", "missing trigger point")

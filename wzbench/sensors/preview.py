@@ -16,11 +16,11 @@ LAYOUT_DIR = Path("scenarios/layouts")
 
 
 def load(layout_ref: str):
-    from wzbench.scenarios.layout_io import load_layout
+    from wzbench.scenarios.layout_io import layout_path, load_layout
 
     p = Path(layout_ref)
     if not p.suffix:
-        p = LAYOUT_DIR / f"{layout_ref}.json"
+        p = layout_path(layout_ref, LAYOUT_DIR, "--layout", layout_ref)
     if not p.is_file():
         known = sorted(q.stem for q in LAYOUT_DIR.glob("*.json"))[:4]
         raise InputError("--layout", layout_ref, f"no layout file {p} (ids like {', '.join(known)}, ...)")

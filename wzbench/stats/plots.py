@@ -122,10 +122,11 @@ class _RoadFrame:
 
 def _load_layouts(layout_dir: Path, ids) -> dict:
     from wzbench.scenarios import load_layout
+    from wzbench.scenarios.layout_io import layout_path
 
     out = {}
     for lid in sorted(set(ids)):
-        p = layout_dir / f"{lid}.json"
+        p = layout_path(lid, layout_dir, "results", f"layout_id {lid!r}")
         if p.is_file():
             try:
                 out[lid] = load_layout(p)

@@ -1,0 +1,154 @@
+"""The privileged ground truth a MAP-track agent receives: sealed snapshots, never the live world.
+
+Every decision gets a fresh :class:`GroundTruth` built from the world's state at that tick. Nothing in it
+reaches simulator state: the ego and the traffic are frozen dataclasses, the device and prop tables are frozen
+dataclasses of read-only numpy arrays (copies of the world's columns), and the layout is the route's own deep
+copy with its arrays read-only. A write raises the usual ``dataclasses.FrozenInstanceError`` or numpy's
+``ValueError: assignment destination is read-only`` inside the agent (scored `Agent crashed`); whatever an agent
+does to what it was given, the trajectory cannot change.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, fields, is_dataclass
+
+import numpy as np
+
+from wzbench.geometry import rect_corners
+
+
+def read_only(array) -> np.ndarray:
+    """A read-only copy of `array` (a new buffer: the caller's array stays writable and unshared)."""
+    out = np.array(array, copy=True)
+    out.flags.writeable = False
+    return out
+
+
+def seal_arrays(obj, _seen: set | None = None):
+    """Mark every numpy array reachable through dataclass fields, lists, tuples and dicts of `obj` read-only, in
+    place; returns `obj`. For objects the caller owns (a deep copy made for the agent)."""
+    seen = _seen if _seen is not None else set()
+    if id(obj) in seen:
+        return obj
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        obj.flags.writeable = False
+    elif is_dataclass(obj) and not isinstance(obj, type):
+        for f in fields(obj):
+            seal_arrays(getattr(obj, f.name), seen)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            seal_arrays(v, seen)
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            seal_arrays(v, seen)
+    return obj
+
+
+def sealed_copy(obj):
+    """A deep copy of `obj` with every array in it read-only (the layout an agent gets, once per route)."""
+    return seal_arrays(copy.deepcopy(obj))
+
+
+@dataclass(frozen=True)
+class EgoView:
+    """The ego at this tick: world frame (m, rad, m/s); `steer_angle` is the road-wheel angle (+ = right)."""
+
+    x: float
+    y: float
+    yaw: float
+    speed: float
+    steer_angle: float
+    accel: float
+    length: float
+    width: float
+    wheelbase: float
+
+    @classmethod
+    def of(cls, ego) -> "EgoView":
+        return cls(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), float(ego.steer_angle),
+                   float(ego.accel), float(ego.length), float(ego.width), float(ego.wheelbase))
+
+    def corners(self) -> np.ndarray:
+        return rect_corners(self.x, self.y, self.yaw, self.length, self.width)
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return (self.x, self.y, self.yaw, self.speed, self.steer_angle, self.accel)
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """One active traffic vehicle at this tick (world frame)."""
+
+    vehicle_id: int
+    kind: str
+    x: float
+    y: float
+    yaw: float
+    speed: float
+    length: float
+    width: float
+
+    @classmethod
+    def of(cls, v) -> "VehicleView":
+        return cls(int(v.vehicle_id), str(v.kind), float(v.x), float(v.y), float(v.yaw), float(v.speed),
+                   float(v.length), float(v.width))
+
+
+@dataclass(frozen=True)
+class ObjectTable:
+    """Devices (or props) as read-only column arrays: the same columns as the world's device table."""
+
+    ids: np.ndarray
+    types: np.ndarray  # device type, or prop kind
+    xy: np.ndarray
+    yaw: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    height: np.ndarray
+    knocked: np.ndarray
+    blueprints: np.ndarray
+    classes: np.ndarray  # "static" | "pedestrian"
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+
+DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")  # what the world moves; the rest is fixed for a route
+
+
+class GroundTruthSource:
+    """Builds sealed :class:`GroundTruth` snapshots of one world (harness side: holds the live world)."""
+
+    def __init__(self, layout, world):
+        self._world = world
+        self._layout = sealed_copy(layout)
+        self._fixed = {name: self._fixed_columns(getattr(world, name)) for name in ("devices", "props")}
+
+    @staticmethod
+    def _fixed_columns(table) -> dict:
+        return {f.name: read_only(getattr(table, f.name)) for f in fields(ObjectTable)
+                if f.name not in DYNAMIC_COLUMNS}
+
+    def _table(self, name: str) -> ObjectTable:
+        live = getattr(self._world, name)
+        moving = {c: read_only(getattr(live, c)) for c in DYNAMIC_COLUMNS}
+        return ObjectTable(**self._fixed[name], **moving)
+
+    def snapshot(self) -> "GroundTruth":
+        w = self._world
+        return GroundTruth(layout=self._layout, ego=EgoView.of(w.ego),
+                           traffic=tuple(VehicleView.of(v) for v in w.traffic),
+                           devices=self._table("devices"), props=self._table("props"), time=float(w.time))
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Privileged view handed to MAP-track agents: the layout (the route's sealed copy) and this tick's state."""
+
+    layout: object
+    ego: EgoView
+    traffic: tuple[VehicleView, ...]
+    devices: ObjectTable
+    props: ObjectTable
+    time: float
