@@ -23,7 +23,7 @@ install: $(BIN)/python
 		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "warning: install Debian's chromium (apt-get install chromium) for the report's browser test"
 	$(BIN)/pip install -q --upgrade pip >/dev/null
-	$(BIN)/pip install -q -e ".[test,ray]"
+	$(BIN)/pip install -q -e ".[test,ray,carla]"
 
 test: install
 	$(BIN)/python -m pytest

@@ -1,9 +1,9 @@
 """A small CARLA-free leaderboard-style agent: proves the adapter end to end (agents/leaderboard.py).
 
 Written exactly as a leaderboard agent is: `get_entry_point()`, a subclass of
-`leaderboard.autonomous_agents.autonomous_agent.AutonomousAgent`, `setup(path_to_conf_file)`, `sensors()` dicts,
+`leaderboard.autoagents.autonomous_agent.AutonomousAgent`, `setup(path_to_conf_file)`, `sensors()` dicts,
 `set_global_plan` (inherited), `run_step(input_data, timestamp)` returning a `carla.VehicleControl`, `destroy()`.
-Inside wzbench the `carla` and `leaderboard` imports resolve to the adapter's stand-ins.
+Inside wzbench `leaderboard` resolves to the stand-ins of wzbench.lbcompat and `carla` to the real package (or a stand-in).
 
 Driving: GNSS + compass localisation with the TransFuser route planner's metres-per-degree scale, the next
 global-plan point not yet reached (7.5 m), a TransFuser-style angle PID, a constant target speed and an
@@ -16,7 +16,7 @@ from collections import deque
 
 import carla
 import numpy as np
-from leaderboard.autonomous_agents.autonomous_agent import AutonomousAgent, Track
+from leaderboard.autoagents.autonomous_agent import AutonomousAgent, Track
 
 from agents.navigation.local_planner import RoadOption
 

@@ -1,0 +1,1 @@
+"""wzbench stand-in for the CARLA leaderboard package (wzbench/lbcompat)."""

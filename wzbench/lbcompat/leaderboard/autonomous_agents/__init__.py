@@ -1,0 +1,1 @@
+"""Old wzbench path, kept as an alias of leaderboard.autoagents."""

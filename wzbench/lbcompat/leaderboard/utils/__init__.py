@@ -1,0 +1,1 @@
+"""wzbench stand-in for leaderboard.utils."""

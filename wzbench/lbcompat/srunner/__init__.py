@@ -1,0 +1,1 @@
+"""wzbench stand-in for scenario_runner's srunner package."""
