@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import copy
 import importlib
-import importlib.util
 import math
-import sys
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -53,7 +51,9 @@ GNSS = "sensor.other.gnss"
 IMU = "sensor.other.imu"
 SPEEDOMETER = "sensor.speedometer"
 GROUND_TRUTH = "sensor.privileged.ground_truth"
-SENSOR_TYPES = (CAMERA, LIDAR, GNSS, IMU, SPEEDOMETER, GROUND_TRUTH)
+RADAR = "sensor.other.radar"
+OPENDRIVE_MAP = "sensor.opendrive_map"  # MAP track: the layout's OpenDRIVE text at reading_frequency
+SENSOR_TYPES = (CAMERA, LIDAR, RADAR, GNSS, IMU, SPEEDOMETER, OPENDRIVE_MAP, GROUND_TRUTH)
 RENDERED_TYPES = (CAMERA, LIDAR)  # produced by wzbench.sensors; the others come from the ego state
 MAX_CAMERA_PX = 4096
 
@@ -116,6 +116,9 @@ def validate_sensors(specs, track: str) -> list[SensorSpec]:
         seen.add(spec.id)
         if spec.type not in SENSOR_TYPES:
             raise SensorError(f"{where}: unknown type {spec.type!r} (allowed: {', '.join(SENSOR_TYPES)})")
+        problem = leaderboard_rules(spec, track)  # wzbench.sensor_rules: the leaderboard's own rules
+        if problem:
+            raise SensorError(problem)
         if spec.type == GROUND_TRUTH and track != MAP:
             raise SensorError(f"{where}: {GROUND_TRUTH} is privileged and needs track {MAP!r}")
         for name in ("x", "y", "z", "roll", "pitch", "yaw"):
@@ -132,7 +135,31 @@ def validate_sensors(specs, track: str) -> list[SensorSpec]:
         if not isinstance(spec.params, Mapping):
             raise SensorError(f"{where}: params must be a mapping, got {type(spec.params).__name__}")
         out.append(replace(spec, params=copy.deepcopy(dict(spec.params))))  # the harness's own copy
+    from wzbench import sensor_rules
+
+    problem = sensor_rules.check_counts([s.type for s in out])
+    if problem:
+        raise SensorError(problem)
     return out
+
+
+def leaderboard_rules(spec: SensorSpec, track: str) -> str | None:
+    """The leaderboard's per-sensor rules (type per track, attributes, mount radius) for one spec, or None."""
+    from wzbench import sensor_rules
+
+    if spec.type != GROUND_TRUTH:
+        problem = sensor_rules.check_type(spec.id, spec.type, track)
+        if problem:
+            return problem
+    attrs = dict(spec.params) if isinstance(spec.params, Mapping) else {}
+    attrs.update(width=spec.width, height=spec.height, fov=spec.fov)
+    problem = sensor_rules.check_attributes(spec.id, spec.type, attrs)
+    if problem:
+        return problem
+    pose = [spec.x, spec.y, spec.z]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pose):
+        return sensor_rules.check_mount(spec.id, *map(float, pose))
+    return None
 
 
 def track_of(agent) -> str:
@@ -411,20 +438,7 @@ class AgentSpec:
     def load_class(self):
         module_ref, _, cls_name = self.target.rpartition(":")
         if module_ref.endswith(".py"):
-            path = Path(module_ref)
-            mod_name = f"wzbench_external_{abs(hash(str(path)))}"
-            module = sys.modules.get(mod_name)
-            if module is None:
-                spec = importlib.util.spec_from_file_location(mod_name, path)
-                if spec is None or spec.loader is None:
-                    raise InputError("--agent", self.name, f"cannot load {path} as a Python module")
-                module = importlib.util.module_from_spec(spec)
-                sys.modules[mod_name] = module
-                try:
-                    spec.loader.exec_module(module)
-                except Exception as exc:
-                    del sys.modules[mod_name]
-                    raise InputError("--agent", self.name, f"importing {path} failed: {type(exc).__name__}: {exc}")
+            return self._load_file_class(Path(module_ref), cls_name)
         else:
             try:
                 module = importlib.import_module(module_ref)
@@ -434,6 +448,28 @@ class AgentSpec:
         cls = getattr(module, cls_name, None)
         if cls is None or not callable(cls):
             raise InputError("--agent", self.name, f"{module_ref} has no class {cls_name!r}")
+        return cls
+
+    def _load_file_class(self, path: Path, cls_name: str):
+        """A class from an agent file: native as is; a Leaderboard 2.0 AutonomousAgent subclass (named, or the
+        file's get_entry_point()) wrapped in agents.leaderboard's adapter (docs/leaderboard.md)."""
+        from wzbench.lbcompat import is_leaderboard_class, load_agent_module
+
+        try:
+            module = load_agent_module(path)
+        except Exception as exc:
+            raise InputError("--agent", self.name, f"importing {path} failed: {type(exc).__name__}: {exc}") from None
+        if not cls_name:
+            entry = getattr(module, "get_entry_point", None)
+            if not callable(entry):
+                raise InputError("--agent", self.name, f"{path} has no get_entry_point(); name the class as "
+                                 f"{path}:ClassName")
+            cls_name = str(entry())
+        cls = getattr(module, cls_name, None)
+        if cls is None or not callable(cls):
+            raise InputError("--agent", self.name, f"{path} has no class {cls_name!r}")
+        if is_leaderboard_class(cls):
+            return importlib.import_module("agents.leaderboard").make_adapter(path, cls_name)
         return cls
 
     def config(self, overrides: dict | None = None) -> dict:
@@ -474,16 +510,16 @@ def resolve_agent(name: str) -> AgentSpec:
     if name in REGISTRY:
         target, defaults = REGISTRY[name]
         spec = AgentSpec(name, target, dict(defaults))
-    elif ":" in name and name.rpartition(":")[0].endswith(".py"):
-        path_text, _, cls_name = name.rpartition(":")
+    elif name.endswith(".py") or ":" in name and name.rpartition(":")[0].endswith(".py"):
+        path_text, _, cls_name = name.rpartition(":") if not name.endswith(".py") else (name, "", "")
         path = Path(path_text).expanduser().resolve()
         if not path.is_file():
             raise InputError("--agent", name, f"file {path_text} does not exist")
-        if not cls_name.isidentifier():
+        if cls_name and not cls_name.isidentifier():
             raise InputError("--agent", name, f"{cls_name!r} is not a class name")
         spec = AgentSpec(name, f"{path}:{cls_name}", {})
     else:
         raise InputError("--agent", name,
-                         f"unknown agent (allowed: {', '.join(REGISTRY)}, or path/to/file.py:ClassName)")
+                         f"unknown agent (allowed: {', '.join(REGISTRY)}, path/to/file.py[:ClassName])")
     spec.load_class()
     return spec

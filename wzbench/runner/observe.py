@@ -44,6 +44,9 @@ class Observer:
             except ImportError as exc:
                 raise SensorError(f"camera / LiDAR sensors need wzbench.sensors, which is not available ({exc})")
             self.renderer = Renderer(rendered, layout=layout, weather=weather, seed=seed)
+        from wzbench.runner.extra_sensors import ExtraSensors  # radar, OpenDRIVE map
+
+        self.extra = ExtraSensors(specs, layout, seed)
         self._prev_yaw: float | None = None
         self._prev_time: float | None = None
 
@@ -57,6 +60,8 @@ class Observer:
         ego = self.world.ego
         data: dict = {}
         images = self.renderer.render(self.world) if self.renderer is not None else {}
+        if self.extra:
+            images.update(self.extra.read(self.world, frame, timestamp))
         yaw_rate = 0.0
         if self._prev_yaw is not None and timestamp > self._prev_time:
             yaw_rate = float(wrap_angle(ego.yaw - self._prev_yaw)) / (timestamp - self._prev_time)
@@ -76,7 +81,9 @@ class Observer:
                 value[2] = spec.z
             elif t == GROUND_TRUTH:
                 value = self.ground_truth.snapshot()
-            else:
+            elif spec.id in images:
                 value = images[spec.id]
+            else:  # a reader with nothing this tick (sensor.opendrive_map between readings)
+                continue
             data[spec.id] = (frame, sealed(value))
         return Observation(frame, timestamp, data)
