@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from browser import INSTALL_HINT, Browser, find_chromium
+from cdp_client import INSTALL_HINT, Browser, find_chromium
 from wzbench.cli import main
 from wzbench.runner.run import RunOptions, run_benchmark
 

@@ -55,8 +55,12 @@
     const o = Object.assign({ width: Math.max(360, 70 + cats.length * (14 * series.length + 12)), height: 230,
                               ymin: 0, ymax: null, unit: "" }, opts || {});
     const box = el("div", { cls: "chart" }, el("div", { cls: "title", text: title }));
+    const longest = Math.max(0, ...cats.map((c) => Math.min(22, c.length)));
+    const L = Math.max(44, Math.round(longest * 4.6)), R = 8, T = 8, B = 16 + Math.round(longest * 3.2);
+    o.height = Math.max(o.height, T + 150 + B);
+    o.width += L - 44;
     const s = svg("svg", { width: o.width, height: o.height, role: "img" });
-    const L = 44, R = 8, T = 8, B = 62, W = o.width - L - R, H = o.height - T - B;
+    const W = o.width - L - R, H = o.height - T - B;
     const vals = series.flatMap((sr) => cats.map((c) => sr.values[c])).filter((v) => typeof v === "number");
     let ymax = o.ymax !== null ? o.ymax : Math.max(1, ...vals) * 1.08;
     let ymin = Math.min(o.ymin, ...vals);
