@@ -39,6 +39,8 @@ def test_videos_all_records_the_route_without_changing_its_trajectory(tmp_path):
     assert z["ego"].shape == (len(z["ticks"]), 4) and z["ego"].dtype == np.float32
     assert np.all(np.diff(z["ego"][:, 0]) >= -0.01)  # the expert drives forward along +x on this layout
     assert z["devices"].shape[0] == len(z["ticks"])
+    assert z["traffic"].shape[:2] == (len(z["ticks"]), len(z["traffic_ids"])) and len(z["traffic_ids"]) >= 1
+    assert np.isfinite(z["traffic"][0, 0]).all() and z["traffic_size"][0, 0] > 3.0  # a car's length
 
 
 class _Task:
