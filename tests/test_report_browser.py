@@ -110,5 +110,11 @@ def test_click_through_to_a_recorded_route_and_its_replay_advances(browser, reco
             break
     assert int(value) > 5
     assert browser.eval("document.getElementById('replay-time').textContent").startswith("t = ")
-    assert browser.eval("document.querySelector('video') !== null")  # the MP4 is linked in the page
+    meta = None
+    for _ in range(100):  # Chromium decodes the H.264 MP4: its metadata load
+        meta = browser.eval("(() => { const v = document.querySelector('video'); return v && [v.readyState, v.videoWidth]; })()")
+        if meta and meta[0] >= 1:
+            break
+        browser.drain(0.1)
+    assert meta is not None and meta[0] >= 1 and meta[1] == 640
     assert browser.errors() == []
