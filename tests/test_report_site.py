@@ -52,3 +52,34 @@ def test_layout_scene_has_lanes_markings_devices_and_the_route():
         "none", "dashed_white", "solid_white", "solid_yellow", "double_yellow"}
     x0, y0, x1, y1 = s["bounds"]
     assert all(x0 <= x <= x1 and y0 <= y <= y1 for x, y in s["route"])
+
+
+def _index(site: Path) -> dict:
+    import json
+
+    text = (site / "data" / "index.js").read_text()
+    assert text.startswith('WZ.load("index",') and text.rstrip().endswith(");")
+    return json.loads(text[len('WZ.load("index",'):text.rstrip().rindex(")")])
+
+
+def test_site_shows_recorded_provenance_or_none_and_the_paired_comparison(tmp_path):
+    from wzbench.site import build_site
+    from wzbench.stats.synthetic import catalogue_layouts, write_run
+
+    layouts = catalogue_layouts(ROOT / "scenarios" / "layouts")[:4]
+    n = 3 * len(layouts)
+    a = write_run(tmp_path / "a", "alpha", [80.0] * n, layouts,
+                  header={"provenance": {"git_commit": "abc123", "host": "ci"}})
+    b = write_run(tmp_path / "b", "beta", [90.0] * (n - 1) + [10.0], layouts, collisions={2: [(1.0, 2.0)]})
+    build_site([a, b], tmp_path / "site", ROOT / "scenarios" / "layouts", resamples=200)
+    idx = _index(tmp_path / "site")
+    runs = {r["name"]: r for r in idx["runs"]}
+    assert runs["alpha"]["provenance"] == {"git_commit": "abc123", "host": "ci"}
+    assert runs["beta"]["provenance"] is None  # shown as "not recorded"
+    pair = idx["comparison"]["pairs"][0]
+    assert (pair["a"], pair["b"], pair["routes"], pair["layouts"]) == ("alpha", "beta", n, 4)
+    assert pair["metrics"]["DS"]["ttest"]["mean_diff"] == pytest.approx(((n - 1) * 10.0 - 70.0) / n, abs=1e-6)
+    assert len(pair["per_layout_dDS"]) == 4
+    assert [len(idx["routes"][s]) for s in ("alpha", "beta")] == [n, n]
+    for r in idx["routes"]["beta"]:
+        assert (tmp_path / "site" / r["href"]).is_file()
