@@ -62,6 +62,13 @@ def tamper(value, seen=None) -> tuple[int, int]:
             except TypeError:
                 refused += 1
         return refused, done
+    if isinstance(value, tuple) and hasattr(value, "_fields"):  # named tuples (the snapshots): try each field
+        for name in value._fields:
+            try:
+                setattr(value, name, None)
+                done += 1
+            except AttributeError:
+                refused += 1
     if isinstance(value, (list, tuple)):
         for v in value:
             r, d = tamper(v, seen)
@@ -198,8 +205,10 @@ def test_ground_truth_snapshots_do_not_alias_the_world():
         after.devices.xy[0, 0] = 1e5
     after.layout.devices.clear()  # the route's own copy of the layout: the world keeps its devices
     assert len(world.layout.devices) == len(layout.devices) > 0
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(AttributeError):
         after.ego.x = 0.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        after.devices.xy = None
 
 
 # ------------------------------------------------------------------------------------ harness input checks

@@ -1,16 +1,17 @@
 """The privileged ground truth a MAP-track agent receives: sealed snapshots, never the live world.
 
 Every decision gets a fresh :class:`GroundTruth` built from the world's state at that tick. Nothing in it
-reaches simulator state: the ego and the traffic are frozen dataclasses, the device and prop tables are frozen
-dataclasses of read-only numpy arrays (copies of the world's columns), and the layout is the route's own deep
-copy with its arrays read-only. A write raises the usual ``dataclasses.FrozenInstanceError`` or numpy's
-``ValueError: assignment destination is read-only`` inside the agent (scored `Agent crashed`); whatever an agent
-does to what it was given, the trajectory cannot change.
+reaches simulator state: the snapshot, the ego and the traffic are named tuples, the device and prop tables are
+frozen dataclasses of read-only numpy arrays (copies of the world's columns), and the layout is the route's own
+deep copy with its arrays read-only. A write raises the usual ``AttributeError`` (``FrozenInstanceError`` for a
+table) or numpy's ``ValueError: assignment destination is read-only`` inside the agent (scored `Agent crashed`);
+whatever an agent does to what it was given, the trajectory cannot change.
 """
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, fields, is_dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,9 +51,9 @@ def sealed_copy(obj):
     return seal_arrays(copy.deepcopy(obj))
 
 
-@dataclass(frozen=True)
-class EgoView:
-    """The ego at this tick: world frame (m, rad, m/s); `steer_angle` is the road-wheel angle (+ = right)."""
+class EgoView(NamedTuple):
+    """The ego at this tick: world frame (m, rad, m/s); `steer_angle` is the road-wheel angle (+ = right).
+    Immutable (a named tuple: the cheapest frozen record, built every tick)."""
 
     x: float
     y: float
@@ -66,8 +67,7 @@ class EgoView:
 
     @classmethod
     def of(cls, ego) -> "EgoView":
-        return cls(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), float(ego.steer_angle),
-                   float(ego.accel), float(ego.length), float(ego.width), float(ego.wheelbase))
+        return cls(ego.x, ego.y, ego.yaw, ego.speed, ego.steer_angle, ego.accel, ego.length, ego.width, ego.wheelbase)
 
     def corners(self) -> np.ndarray:
         return rect_corners(self.x, self.y, self.yaw, self.length, self.width)
@@ -76,9 +76,8 @@ class EgoView:
         return (self.x, self.y, self.yaw, self.speed, self.steer_angle, self.accel)
 
 
-@dataclass(frozen=True)
-class VehicleView:
-    """One active traffic vehicle at this tick (world frame)."""
+class VehicleView(NamedTuple):
+    """One active traffic vehicle at this tick (world frame); immutable."""
 
     vehicle_id: int
     kind: str
@@ -89,13 +88,8 @@ class VehicleView:
     length: float
     width: float
 
-    @classmethod
-    def of(cls, v) -> "VehicleView":
-        return cls(int(v.vehicle_id), str(v.kind), float(v.x), float(v.y), float(v.yaw), float(v.speed),
-                   float(v.length), float(v.width))
 
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ObjectTable:
     """Devices (or props) as read-only column arrays: the same columns as the world's device table."""
 
@@ -114,16 +108,23 @@ class ObjectTable:
         return len(self.ids)
 
 
-DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")  # what the world moves; the rest is fixed for a route
+DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")
+_tuple_new = tuple.__new__  # builds the named tuples below without their argument handling (every tick)  # what the world moves; the rest is fixed for a route
 
 
 class GroundTruthSource:
-    """Builds sealed :class:`GroundTruth` snapshots of one world (harness side: holds the live world)."""
+    """Builds sealed :class:`GroundTruth` snapshots of one world (harness side: holds the live world).
+
+    The device and prop tables are copied again only after the world moved an object (its `objects_version`
+    changed); until then snapshots share the last read-only tables, which nothing can write.
+    """
 
     def __init__(self, layout, world):
         self._world = world
         self._layout = sealed_copy(layout)
         self._fixed = {name: self._fixed_columns(getattr(world, name)) for name in ("devices", "props")}
+        self._tables: tuple | None = None
+        self._version = None
 
     @staticmethod
     def _fixed_columns(table) -> dict:
@@ -137,14 +138,21 @@ class GroundTruthSource:
 
     def snapshot(self) -> "GroundTruth":
         w = self._world
-        return GroundTruth(layout=self._layout, ego=EgoView.of(w.ego),
-                           traffic=tuple(VehicleView.of(v) for v in w.traffic),
-                           devices=self._table("devices"), props=self._table("props"), time=float(w.time))
+        version = w.objects_version
+        if self._tables is None or version != self._version:
+            self._tables, self._version = (self._table("devices"), self._table("props")), version
+        devices, props = self._tables
+        e = w.ego
+        new = _tuple_new
+        ego = new(EgoView, (e.x, e.y, e.yaw, e.speed, e.steer_angle, e.accel, e.length, e.width, e.wheelbase))
+        traffic = tuple([new(VehicleView, (v.vehicle_id, v.kind, v.x, v.y, v.yaw, v.speed, v.length, v.width))
+                         for v in w.traffic])
+        return new(GroundTruth, (self._layout, ego, traffic, devices, props, w.time))
 
 
-@dataclass(frozen=True)
-class GroundTruth:
-    """Privileged view handed to MAP-track agents: the layout (the route's sealed copy) and this tick's state."""
+class GroundTruth(NamedTuple):
+    """Privileged view handed to MAP-track agents: the layout (the route's sealed copy) and this tick's state.
+    Immutable; its arrays are read-only."""
 
     layout: object
     ego: EgoView

@@ -213,6 +213,7 @@ class World:
                 self._phys.add_vehicle(tv.vehicle_id, tv.x, tv.y, tv.yaw, tv.length, tv.width)
         self._last_touch: dict[int, int] = {}
         self.last_events: list[ContactEvent] = []
+        self.objects_version = 0  # +1 on every tick that moved a device or prop (lets observers cache copies)
 
     # ------------------------------------------------------------------ public views
     @property
@@ -393,6 +394,7 @@ class World:
         want, max_disp = self._activate(kin)
         self._phys.set_active(want, self._xy, self._yaw)
         if want:
+            self.objects_version += 1
             n_sub = min(P.MAX_SUBSTEPS, max(1, math.ceil(max_disp / P.SUBSTEP_MAX_DISP)))
             hits = self._phys.step(DT, n_sub, [k[:7] for k in kin], EGO_KEY)
             self._phys.sync(DT, self._xy, self._yaw, self._vel, self._angvel, self._knocked, self._rad)
