@@ -1,5 +1,5 @@
-"""Leaderboard adapter: sensor translation, plans with RoadOption commands, control conversion, shims, and the
-carla-free example agent end to end through the runner."""
+"""Leaderboard adapter: sensor dicts under the leaderboard rules, plans with RoadOption commands, control
+conversion, the leaderboard module paths, and the example agent end to end through the runner."""
 from __future__ import annotations
 
 import json
@@ -26,20 +26,23 @@ def test_road_option_has_carlas_values():
     assert {o.name: int(o) for o in RoadOption} == COMMANDS
 
 
-def test_leaderboard_sensor_dicts_become_specs_and_unsupported_ones_are_refused():
-    specs = translate_sensors([
+def test_leaderboard_sensor_dicts_are_validated_by_the_leaderboard_rules():
+    raw = [
         {"type": "sensor.camera.rgb", "id": "rgb", "x": 1.3, "z": 2.3, "width": 64, "height": 32, "fov": 100},
         {"type": "sensor.lidar.ray_cast", "id": "lidar", "x": 0, "y": 0, "z": 2.5, "channels": 32, "range": 50},
         {"type": "sensor.speedometer", "id": "speed", "reading_frequency": 20},
-    ])
-    assert [s.id for s in specs] == ["rgb", "lidar", "speed"]
+        {"type": "sensor.other.radar", "id": "radar", "horizontal_fov": 30, "vertical_fov": 10},
+    ]
+    lb = translate_sensors(raw)
+    assert lb == raw and lb[0] is not raw[0]  # copies, handed to wzbench unchanged
+    specs = validate_sensors(lb, "SENSORS")
+    assert [s.id for s in specs] == ["rgb", "lidar", "speed", "radar"]
     assert specs[0].width == 64 and specs[0].fov == 100.0 and specs[1].params["channels"] == 32
     assert specs[2].params == {"reading_frequency": 20}
-    validate_sensors(specs, "SENSORS")
-    with pytest.raises(SensorError, match="sensor.other.radar"):
-        translate_sensors([{"type": "sensor.other.radar", "id": "radar"}])
-    with pytest.raises(SensorError, match="sensor.opendrive_map"):
-        translate_sensors([{"type": "sensor.opendrive_map", "id": "map", "reading_frequency": 1}])
+    with pytest.raises(SensorError, match="needs track MAP"):
+        validate_sensors([{"type": "sensor.opendrive_map", "id": "map", "reading_frequency": 1}], "SENSORS")
+    with pytest.raises(SensorError, match="missing width, height"):
+        validate_sensors([{"type": "sensor.camera.rgb", "id": "rgb", "fov": 100}], "SENSORS")
 
 
 def test_global_plans_carry_gps_world_points_and_road_options():
@@ -66,16 +69,19 @@ def test_any_object_with_the_control_attributes_is_accepted():
 def test_shims_provide_the_leaderboard_imports(tmp_path):
     install_shims()
     import carla
-    from leaderboard.autonomous_agents.autonomous_agent import AutonomousAgent, Track
+    from leaderboard.autoagents.autonomous_agent import AutonomousAgent, Track
+    from leaderboard.autonomous_agents.autonomous_agent import AutonomousAgent as Old  # the old path: an alias
+
+    assert Old is AutonomousAgent
 
     assert carla.VehicleControl(throttle=0.5).throttle == 0.5
     assert Track.SENSORS.value == "SENSORS" and issubclass(AutonomousAgent, object)
     # a leaderboard-1.0 style agent (__init__(path_to_conf_file) calls setup)
     f = tmp_path / "lb1.py"
-    f.write_text("from leaderboard.autonomous_agents.autonomous_agent import AutonomousAgent\n"
+    f.write_text("from leaderboard.autoagents.autonomous_agent import AutonomousAgent\n"
                  "def get_entry_point():\n    return 'Old'\n"
                  "class Old(AutonomousAgent):\n"
-                 "    def __init__(self, path_to_conf_file):\n        super().__init__()\n"
+                 "    def __init__(self, path_to_conf_file):\n        super().__init__('localhost', 2000)\n"
                  "        self.setup(path_to_conf_file)\n"
                  "    def setup(self, path_to_conf_file):\n        self.conf = path_to_conf_file\n")
     assert load_leaderboard_agent(f, "conf.txt").conf == "conf.txt"
@@ -99,7 +105,8 @@ def test_example_agent_through_the_adapter_without_the_runner():
     assert c.throttle > 0 and c.brake == 0 and abs(c.steer) < 0.05
     assert adapter.agent.seen == {"rgb": (144, 256, 4), "lidar": (10, 4), "imu": 7}
     adapter.destroy()
-    assert issubclass(make_adapter(str(EXAMPLE)), LeaderboardAdapter)
+    bound = make_adapter(str(EXAMPLE))
+    assert issubclass(bound, LeaderboardAdapter) and bound.agent_path == str(EXAMPLE) and bound.agent_class is None
 
 
 def test_example_agent_end_to_end_on_a_route(tmp_path):

@@ -520,6 +520,7 @@ def resolve_agent(name: str) -> AgentSpec:
         spec = AgentSpec(name, f"{path}:{cls_name}", {})
     else:
         raise InputError("--agent", name,
-                         f"unknown agent (allowed: {', '.join(REGISTRY)}, path/to/file.py[:ClassName])")
+                         f"unknown agent (allowed: {', '.join(REGISTRY)}, path/to/file.py:ClassName or "
+                         "path/to/file.py)")
     spec.load_class()
     return spec
