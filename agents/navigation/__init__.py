@@ -1,2 +1,2 @@
-"""CARLA PythonAPI's `agents.navigation` namespace (only RoadOption), so leaderboard agents that import
-`agents.navigation.local_planner.RoadOption` run inside wzbench (our package is also called `agents`)."""
+"""CARLA PythonAPI's `agents.navigation` namespace as leaderboard agents use it (local_planner.RoadOption,
+global_route_planner.GlobalRoutePlanner, basic_agent.BasicAgent), inside wzbench's own `agents` package."""
