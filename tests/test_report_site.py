@@ -83,3 +83,36 @@ def test_site_shows_recorded_provenance_or_none_and_the_paired_comparison(tmp_pa
     assert [len(idx["routes"][s]) for s in ("alpha", "beta")] == [n, n]
     for r in idx["routes"]["beta"]:
         assert (tmp_path / "site" / r["href"]).is_file()
+
+
+def test_recordings_of_another_run_stand_in_only_for_the_same_drive(tmp_path):
+    import json
+
+    from wzbench import sim
+    from wzbench.runner.recording import Recorder
+    from wzbench.site import build_site
+    from wzbench.stats.synthetic import catalogue_layouts, write_run
+
+    layouts = catalogue_layouts(ROOT / "scenarios" / "layouts")[:1]
+    a = write_run(tmp_path / "a", "alpha", [80.0, 20.0, 90.0], layouts)
+    rec = write_run(tmp_path / "rec", "alpha", [80.0, 20.0, 90.0], layouts)
+    doc = json.loads((rec / "results.json").read_text())
+    doc["_checkpoint"]["records"][2]["trajectory_hash"] = "another drive"
+    doc["_checkpoint"]["records"][1]["video"] = "videos/RouteScenario_1_rep0.mp4"
+    (rec / "results.json").write_text(json.dumps(doc))
+    world = sim.compile(load_layout(ROOT / "scenarios" / "layouts" / f"{layouts[0]['layout_id']}.json"), 0)
+    for key in ("RouteScenario_1_rep0", "RouteScenario_2_rep0"):
+        task = type("T", (), {"videos": "all", "key": key, "video_dir": str(rec / "videos")})
+        r = Recorder.start(task, world, [])
+        r.tick(2, world, [], True)
+        r.finish(True, "all")
+    build_site([a], tmp_path / "site", ROOT / "scenarios" / "layouts", recordings=[rec])
+
+    def route(key):
+        text = (tmp_path / "site" / "data" / "alpha" / f"{key}.js").read_text()
+        return json.loads(text[len('WZ.load("route",'):text.rstrip().rindex(")")])
+
+    same, other = route("RouteScenario_1_rep0"), route("RouteScenario_2_rep0")
+    assert same["replay"]["ticks"] == [0, 2] and same["recorded_in"] == str(rec)
+    assert same["media"]["video"] == "RouteScenario_1_rep0.mp4"
+    assert other["replay"] is None and other["recorded_in"] is None  # a different trajectory hash

@@ -157,12 +157,26 @@ def _copy_media(run_dir: Path, key: str, rec_dir: Path | None, video: str | None
     return out
 
 
+def _recorded_elsewhere(dirs) -> dict[tuple[str, str], tuple[Path, str | None]]:
+    """(route key, trajectory hash) -> (run folder, video) for the recorded routes of other runs (`--recordings`)."""
+    found: dict[tuple[str, str], tuple[Path, str | None]] = {}
+    for d in dirs or []:
+        rs = load_result_dir(d)
+        for key, rec in _records(rs).items():
+            if rec.get("trajectory_hash") and recording_dir(rs.path, key) is not None:
+                found[(key, rec["trajectory_hash"])] = (rs.path, rec.get("video"))
+    return found
+
+
 def build_site(run_dirs: list[str | Path], out: str | Path, layouts: str | Path = "scenarios/layouts",
-               resamples: int = P.DEFAULT_RESAMPLES, seed: int = 0) -> Path:
-    """Write the site for `run_dirs` into `out`; returns the index.html path."""
+               resamples: int = P.DEFAULT_RESAMPLES, seed: int = 0, recordings=None) -> Path:
+    """Write the site for `run_dirs` into `out`; returns the index.html path. `recordings`: other run folders
+    whose recorded routes stand in for a run's unrecorded ones where the trajectory hashes are equal (the same
+    drive, re-run with --videos)."""
     if not run_dirs:
         raise InputError("<arguments>", "RUN", "give at least one run directory")
     runs = [load_result_dir(d) for d in run_dirs]
+    elsewhere = _recorded_elsewhere(recordings)
     _name_runs(runs)
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -192,9 +206,12 @@ def build_site(run_dirs: list[str | Path], out: str | Path, layouts: str | Path 
         for _, row in rs.table.iterrows():
             key, layout_id = row["key"], row["layout_id"]
             rec = records.get(key, {})
-            rec_dir = recording_dir(rs.path, key)
+            src, video, rec_dir = rs.path, rec.get("video"), recording_dir(rs.path, key)
+            if rec_dir is None and (key, rec.get("trajectory_hash")) in elsewhere:
+                src, video = elsewhere[(key, rec["trajectory_hash"])]
+                rec_dir = recording_dir(src, key)
             replay = load_replay(rec_dir) if rec_dir is not None else None
-            media = _copy_media(rs.path, key, rec_dir, rec.get("video"), out / "media" / slug)
+            media = _copy_media(src, key, rec_dir, video, out / "media" / slug)
             if layout_id not in layouts_done:
                 layouts_done[layout_id] = _write_layout(layout_dir, layout_id, out)
             href = f"routes/{slug}/{key}.html"
@@ -202,7 +219,8 @@ def build_site(run_dirs: list[str | Path], out: str | Path, layouts: str | Path 
             data = {"run": rs.name, "slug": slug, "key": key, "row": rows[-1],
                     "record": {k: rec.get(k) for k in RECORD_KEYS if k in rec},
                     "infractions": place_infractions(rec, replay), "replay": replay, "media": media,
-                    "layout_available": layouts_done[layout_id], "palette": OBJECT_COLOURS}
+                    "layout_available": layouts_done[layout_id], "palette": OBJECT_COLOURS,
+                    "recorded_in": None if replay is None or src == rs.path else str(src)}
             _write_js(out / "data" / slug / f"{key}.js", "route", data)
             scripts = [f"data/{slug}/{key}.js"]
             if layouts_done[layout_id]:

@@ -14,12 +14,14 @@ from pathlib import Path
 from wzbench.errors import InputError
 
 COLUMNS = ("agent", "track", "DS", "RC", "IP", "SR %", "Perfect %", "collisions", "device strikes",
-           "routes (missing / crashed)", "wall s / route")
+           "efficiency %", "smoothness", "routes (missing / crashed)", "wall s / route")
 COST_COLUMNS = ("parameters", "ms / decision (sensors + agent)")
 
 
 def load_summary(run_dir: str | Path) -> dict:
-    path = Path(run_dir) / "summary.json"
+    from wzbench.runner.results import summary_path
+
+    path = summary_path(run_dir)
     try:
         doc = json.loads(path.read_text())
     except FileNotFoundError:
@@ -30,6 +32,10 @@ def load_summary(run_dir: str | Path) -> dict:
         if not isinstance(doc.get(key), (int, float)):
             raise InputError(str(path), key, "missing or not a number")
     return doc
+
+
+def _num(value, fmt: str) -> str:
+    return "-" if not isinstance(value, (int, float)) else fmt.format(value)
 
 
 def wall_per_route(run_dir: str | Path) -> float | None:
@@ -52,6 +58,8 @@ def leaderboard_rows(dirs: list[str | Path]) -> list[dict]:
             "RC": f"{s['route_completion']:.2f}", "IP": f"{s['infraction_penalty']:.3f}",
             "SR %": f"{s['success_rate']:.1f}", "Perfect %": f"{s.get('perfect_rate', 0.0):.1f}",
             "collisions": str(s.get("collisions", "-")), "device strikes": str(s.get("device_strikes", "-")),
+            "efficiency %": _num(s.get("driving_efficiency"), "{:.2f}"),  # Bench2Drive's (wzbench.runner.b2d)
+            "smoothness": _num(s.get("driving_smoothness"), "{:.3f}"),
             "routes (missing / crashed)": f"{s['routes']} ({s.get('missing', 0)} / {s.get('crashed', 0)})",
             "wall s / route": "-" if wall is None else f"{wall:.2f}", "_ds": s["driving_score"]})
     rows.sort(key=lambda r: -r["_ds"])
@@ -111,6 +119,9 @@ def add_report_parser(subparsers) -> None:
     p.add_argument("--layouts", default="scenarios/layouts", help="layout folder for the route maps (--html)")
     p.add_argument("--resamples", type=int, default=10000, help="bootstrap resamples of the comparison (--html)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed of the comparison (--html)")
+    p.add_argument("--recordings", nargs="+", default=None, metavar="RUN",
+                   help="runs recorded with --videos whose routes stand in for the unrecorded routes of the "
+                        "reported runs where the trajectory hashes are equal (--html)")
     p.add_argument("--costs", default=None, metavar="JSON",
                    help="parameters and ms per decision per agent (benchmarks/agent_latency.py --out)")
     p.set_defaults(func=cmd_report)
@@ -122,7 +133,7 @@ def cmd_report(args) -> int:
 
         if args.resamples < 1:
             raise InputError("--resamples", str(args.resamples), "must be a positive integer")
-        index = build_site(args.dirs, args.html, args.layouts, args.resamples, args.seed)
+        index = build_site(args.dirs, args.html, args.layouts, args.resamples, args.seed, args.recordings)
         print(f"wrote the report site to {args.html} (open {index})")
         return 0
     text = leaderboard_markdown(args.dirs, args.costs)

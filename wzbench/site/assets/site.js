@@ -324,6 +324,8 @@
     const player = new Replay(R, Lay);
     app.append(el("h2", { text: `Infractions (${R.infractions.length})` }), infractionTable(R, player));
     app.append(el("h2", { text: "Replay" }));
+    if (R.recorded_in) app.append(el("p", { cls: "muted", id: "recorded-in", text: `Replay from ${R.recorded_in}: the same ` +
+      "route re-run with --videos, with a trajectory hash equal to this run's (the same drive)." }));
     if (!R.replay) app.append(el("p", { cls: "note", id: "no-replay", text: "No replay was recorded for this route (record one with " +
       "`wzbench run ... --videos failed` or `--videos all`). The map shows the static layout, the route and " +
       "the infractions at their recorded positions." }));
@@ -405,6 +407,15 @@
       this.node = el("div", { cls: "replay" }, el("div", { cls: "bar" }, this.playBtn, this.slider, this.timeLabel, speed, this.view),
                      this.canvas, opts, leg);
       this.bindMouse();
+      if (this.rp) window.addEventListener("keydown", (ev) => {  // space: play / pause; arrows: one sample
+        if (ev.target && ["INPUT", "SELECT", "TEXTAREA"].includes(ev.target.tagName) && ev.target !== this.slider) return;
+        if (ev.key === " ") { ev.preventDefault(); this.toggle(); }
+        else if (ev.key === "ArrowRight" || ev.key === "ArrowLeft") {
+          ev.preventDefault();
+          this.i = Math.max(0, Math.min(this.n - 1, this.i + (ev.key === "ArrowRight" ? 1 : -1)));
+          this.slider.value = this.i; this.draw();
+        }
+      });
       this.resetView();
       this.camImgs = new Map();
     }
@@ -591,7 +602,7 @@
       }
     }
     drawMarkers() {
-      const c = this.ctx, t = this.tick() * DT;
+      const c = this.ctx, t = this.tick() * DT, located = this.R.infractions.filter((f) => f.x !== null).length;
       this.R.infractions.forEach((f, k) => {
         if (f.x === null) return;
         const [u, v] = this.P(f.x, f.y), past = !this.rp || f.time === null || f.time <= t + 1e-6;
@@ -601,7 +612,9 @@
         c.stroke();
         c.fillStyle = "#fff"; c.font = "bold 11px sans-serif"; c.textAlign = "center"; c.fillText(String(k + 1), u, v + 4);
         c.textAlign = "left";
-        c.fillStyle = "#fff"; c.font = "11px sans-serif"; c.fillText(f.kind.replace(/_/g, " "), u + r + 3, v - r);
+        if (located <= 4 || this.focusMark === f) {  // names only where they do not pile up
+          c.fillStyle = "#fff"; c.font = "11px sans-serif"; c.fillText(f.kind.replace(/_/g, " "), u + r + 3, v - r);
+        }
       });
       if (this.rp) for (const ct of this.rp.contacts) {
         if (ct.tick > this.tick()) continue;
