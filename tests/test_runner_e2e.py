@@ -8,7 +8,7 @@ import pytest
 
 from agents.expert import ExpertAgent
 from wzbench.agent import provenance_of
-from wzbench.runner.results import CSV_COLUMNS, without_wall_clock
+from wzbench.runner.results import CSV_COLUMNS, summary_path, without_wall_clock
 from wzbench.runner.run import RunOptions, derive_seed, run_benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,7 +67,9 @@ def test_routes_csv_and_summary(expert3):
     assert len(rows) == 3 and list(rows[0]) == list(CSV_COLUMNS)
     assert rows[1]["route_id"] == "1" and rows[1]["weather"] == "foggy_dusk" and rows[1]["status"] == "Perfect"
     assert rows[0]["trajectory_hash"] == load(out)["_checkpoint"]["records"][0]["trajectory_hash"]
-    disk = json.loads((Path(out) / "summary.json").read_text())
+    disk = json.loads(summary_path(out).read_text())
+    assert summary_path(out) == Path(out) / "wzbench" / "summary.json"
+    assert sorted(p.name for p in Path(out).glob("*.json")) == ["results.json"]  # what merge_route_json reads
     assert disk["driving_score"] == 100.0 and disk["routes"] == 3 and disk["missing"] == 0 and disk["crashed"] == 0
     assert set(disk["by_weather"]) == {"clear_day", "foggy_dusk", "storm_night"}
     assert disk["by_town"]["town01"]["routes"] == 3

@@ -17,6 +17,7 @@ from torch.utils.data import DataLoader
 
 from wzbench.errors import InputError
 from wzbench.openloop.metrics import format_table
+from wzbench.runner.results import summary_path
 from wzbench.wave.dataset import collate
 
 CLASSES = (("lane_boundary", "Lane"), ("workzone_boundary", "Work zone"), ("driving_center_line", "Trajectory"))
@@ -49,7 +50,7 @@ def evaluate_checkpoint(ckpt: str, data: str, split: str | None, holdout, limit:
 
 def _closed(run_dir: str) -> dict:
     p = Path(run_dir)
-    p = p if p.name == "summary.json" else p / "summary.json"
+    p = p if p.name == "summary.json" else summary_path(p)
     try:
         s = json.loads(p.read_text())
     except (OSError, ValueError) as exc:

@@ -25,6 +25,7 @@ from wzbench.runner import criteria as C
 from wzbench.runner.observe import Observer
 from wzbench.runner.recording import Recorder
 from wzbench.runner.route import LaneIndex, RouteGeometry
+from wzbench.runner.b2d import B2DRecorder, route_efficiency, route_smoothness
 from wzbench.runner.scoring import make_record
 from wzbench.runner.workzone import WorkZoneMetrics
 
@@ -54,6 +55,7 @@ class RouteTask:
     setup_timeout: float = 300.0  # s for construction + sensors() + setup()
     videos: str = "none"  # none | failed | all
     video_dir: str | None = None
+    run_dir: str | None = None  # where <save_name>/metric_info.json goes (wzbench.runner.b2d); None: nowhere
     layout_id: str = ""
     family: str = ""
     device_type: str = ""
@@ -195,6 +197,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         lanes = LaneIndex.from_layout(layout)
         evaluator = C.Evaluator(route, lanes, task.tick_cap)
         zone = WorkZoneMetrics(layout, route, world.devices, lambda: world.devices)
+        b2d = B2DRecorder(layout.route.waypoints)  # Bench2Drive's metric_info.json and min-speed events
         plan = make_route_plan(layout.route.waypoints, layout.route.commands, map_lanes=layout.road.lanes)
     except Exception as exc:  # harness / simulator fault
         return fault_record(task, C.SIM_CRASHED, _fault_text(exc), duration_system=time.perf_counter() - wall0), info
@@ -293,6 +296,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 done = evaluator.step(tick, tick * DT, x, y, yaw, speed, events)
                 zone.update(DT, x, y, yaw, speed, evaluator.moved, evaluator.completion.index, events,
                             ego.length, ego.width)
+                b2d.update(tick, x, y, yaw, speed, [v.speed for v in world.traffic])
             except Exception as exc:
                 evaluator.abort(C.SIM_CRASHED)
                 fault = _fault_text(exc)
@@ -317,6 +321,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         world_hash = None
     target = evaluator.completion.completed
     infractions = evaluator.infractions()
+    infractions["min_speed_infractions"] = b2d.min_speed_events()  # unused in the driving score (Bench2Drive)
     video = None
     failed = not target
     if recorder is not None:  # never loses the record: its problems become notes
@@ -334,6 +339,14 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                       target_reached=target, failure=None if target else evaluator.failure,
                       route_length=route.length, duration_game=tick * DT,
                       duration_system=time.perf_counter() - wall0, extras=extras)
+    info_rows = list(b2d.records.values())
+    rec["bench2drive"] = {"efficiency": route_efficiency(infractions["min_speed_infractions"]),
+                          "smoothness": route_smoothness(info_rows) if len(info_rows) >= 3 else None}
+    if task.run_dir:
+        try:
+            b2d.write(Path(task.run_dir) / rec["save_name"])
+        except OSError as exc:  # a convenience file: the record stands without it
+            rec["fault"] = "; ".join(filter(None, [rec.get("fault"), f"metric_info.json: {exc}"]))
     return rec, info
 
 

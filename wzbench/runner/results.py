@@ -1,4 +1,8 @@
-"""The run's files under --out: results.json (leaderboard checkpoint layout), routes.csv, summary.json.
+"""The run's files under --out: results.json (leaderboard checkpoint layout), routes.csv, wzbench/summary.json
+and, per route, <save_name>/metric_info.json (Bench2Drive's, wzbench.runner.b2d).
+
+results.json is the only JSON file at the top, so Bench2Drive's tools/merge_route_json.py, which reads every
+top-level *.json, sees only it; :func:`summary_path` finds a summary in a folder written before (top level).
 
 All three are rewritten atomically (temporary file + rename) after every route, from the records held here, so
 a run killed at any moment leaves complete files behind and `--resume` continues from them.
@@ -12,12 +16,14 @@ from pathlib import Path
 
 from wzbench import PROTOCOL, __version__
 from wzbench.errors import InputError
+from wzbench.runner import b2d
 from wzbench.runner import scoring as S
 from wzbench.scenarios.layout_io import atomic_write_text
 
 RESULTS = "results.json"
 ROUTES_CSV = "routes.csv"
-SUMMARY = "summary.json"
+SUMMARY = "wzbench/summary.json"
+OLD_SUMMARY = "summary.json"  # where folders written before the Bench2Drive layout have it
 # header fields that must match for --resume to continue a file
 RESUME_FIELDS = ("protocol", "agent", "routes_file", "repetitions", "base_seed", "tick_cap")
 CSV_COLUMNS = ("route_id", "repetition", "layout_id", "town", "family", "device_type", "weather", "driving_score",
@@ -113,6 +119,7 @@ class ResultsStore:
     def summary_json(self) -> dict:
         out = {"protocol": PROTOCOL, "agent": self.header.get("agent"), "track": self.header.get("track")}
         out.update(S.summary(self.ordered(), self.schedule))
+        out.update(b2d_summary(self.ordered()))
         return out
 
     def routes_csv(self) -> str:
@@ -127,7 +134,24 @@ class ResultsStore:
         self.out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(self.out / RESULTS, json.dumps(self.results_json(), indent=2) + "\n")
         atomic_write_text(self.out / ROUTES_CSV, self.routes_csv())
+        (self.out / SUMMARY).parent.mkdir(exist_ok=True)
         atomic_write_text(self.out / SUMMARY, json.dumps(self.summary_json(), indent=2) + "\n")
+        (self.out / OLD_SUMMARY).unlink(missing_ok=True)  # a resumed old folder: one summary, not at the top
+
+
+def b2d_summary(records: list[dict]) -> dict:
+    """Bench2Drive's Driving Efficiency (%, wzbench.runner.b2d.efficiency) and Driving Smoothness (the mean of the
+    routes' comfortable-segment shares): None when no route has them."""
+    smooth = [r["bench2drive"]["smoothness"] for r in records
+              if (r.get("bench2drive") or {}).get("smoothness") is not None]
+    return {"driving_efficiency": b2d.efficiency(records),
+            "driving_smoothness": sum(smooth) / len(smooth) if smooth else None}
+
+
+def summary_path(run_dir: str | Path) -> Path:
+    """A run folder's summary.json: wzbench/summary.json, or summary.json in a folder written before."""
+    new = Path(run_dir) / SUMMARY
+    return new if new.is_file() or not (Path(run_dir) / OLD_SUMMARY).is_file() else Path(run_dir) / OLD_SUMMARY
 
 
 def _csv_value(rec: dict, col: str):

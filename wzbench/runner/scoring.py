@@ -119,7 +119,8 @@ def make_record(*, route_id: int, repetition: int, scenario_name: str, weather_i
                 extras: dict) -> dict:
     """One route record: Bench2Drive's keys in its order, then wzbench's `extras` (layout_id, family, ...)."""
     infractions = {k: list(infractions.get(k, ())) for k in INFRACTION_KEYS}
-    num = sum(len(v) for v in infractions.values())
+    num = sum(len(v) for v in infractions.values())  # min-speed events included, as Bench2Drive counts them
+    scored = num - len(infractions["min_speed_infractions"])  # but they never make a route less than Perfect
     key = route_key(route_id, repetition)
     rec = {
         "index": -1,  # set from the schedule order when the record is stored
@@ -127,7 +128,7 @@ def make_record(*, route_id: int, repetition: int, scenario_name: str, weather_i
         "scenario_name": scenario_name,
         "weather_id": weather_id,
         "save_name": f"{key}_{town}_{scenario_name}",
-        "status": route_status(target_reached, num, failure),
+        "status": route_status(target_reached, scored, failure),
         "num_infractions": num,
         "infractions": infractions,
         "scores": score_route(100.0 if target_reached else rc, infractions, outside_pct),
