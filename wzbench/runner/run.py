@@ -130,8 +130,8 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
                              layout_path=str(path), scenario_name=f"WorkZone_{index}", town=e.town,
                              weather_id=e.weather_id, weather=dict(e.weather), agent=agent, agent_config=config,
                              tick_cap=o.tick_cap, agent_timeout=o.agent_timeout, setup_timeout=o.setup_timeout,
-                             videos=o.videos, video_dir=video_dir, run_dir=o.out, layout_id=e.layout_id, family=meta["family"],
-                             device_type=meta["device_type"])
+                             videos=o.videos, video_dir=video_dir, run_dir=o.out, layout_id=e.layout_id,
+                             family=meta["family"], device_type=meta["device_type"])
             tasks.append(task)
             schedule.append({"route_id": task.key, "weather_id": e.weather_id, "town_name": e.town,
                              "family": meta["family"], "device_type": meta["device_type"]})
