@@ -3,7 +3,8 @@
 Written exactly as a leaderboard agent is: `get_entry_point()`, a subclass of
 `leaderboard.autoagents.autonomous_agent.AutonomousAgent`, `setup(path_to_conf_file)`, `sensors()` dicts,
 `set_global_plan` (inherited), `run_step(input_data, timestamp)` returning a `carla.VehicleControl`, `destroy()`.
-Inside wzbench `leaderboard` resolves to the stand-ins of wzbench.lbcompat and `carla` to the real package (or a stand-in).
+Inside wzbench `leaderboard` resolves to the stand-ins of wzbench.lbcompat and `carla` to the real package
+(or a stand-in without it).
 
 Driving: GNSS + compass localisation with the TransFuser route planner's metres-per-degree scale, the next
 global-plan point not yet reached (7.5 m), a TransFuser-style angle PID, a constant target speed and an

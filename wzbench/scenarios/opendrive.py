@@ -6,9 +6,10 @@ curvatures negated, and a route XML position (x, y) lies on the lane ``carla.Map
 
 Roads: the lanes parallel to the layout's reference line (travel lanes and shoulders) form one road on that
 reference line (right lanes: along the route; left lanes: oncoming), with a lane section wherever a lane starts
-or ends. A ramp or fork branch is its own one-lane road on its centre line (``laneOffset`` = half its width;
-a polyline lane is a chain of lines through its points, as the simulator interpolates it), a connecting road of a junction at the split:
-an exit splits the main road at the ramp's start, a fork's main road ends where its branches begin. Lane marks
+or ends; a gap between lanes (a flush median) is a median / none lane. A ramp or fork branch is its own
+one-lane road on its centre line (``laneOffset`` = half its width; a polyline lane is a chain of lines through
+its points, as the simulator interpolates it), a connecting road of a junction at the split: an exit splits
+the main road at the ramp's start, a fork's main road ends where its branches begin. Lane marks
 follow the marking rule (wzbench.scenarios.markings: no paint across an overlapping lane), lane speeds are the
 layout's limits, devices and props are ``<objects>``.
 
