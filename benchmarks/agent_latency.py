@@ -2,10 +2,12 @@
 
 Runs every agent in this process (one thread, no pool) over the same routes (default 0,1,2: one layout under
 the three weathers) and reports, weighted by decisions: mean ms per decision spent rendering the agent's
-sensors and in its run_step, and the model's parameter count. Wall-clock numbers: medians of routes are noisy
+sensors and in its run_step, and the model's parameter count. `leaderboard_3cam` is a Leaderboard 2.0 agent
+(benchmarks/lb_three_cam_agent.py: three 800x600 cameras, LiDAR, radar) through the adapter. Wall-clock numbers: medians of routes are noisy
 on shared cores (about +-20 %); compare agents within one run only.
 
-    python benchmarks/agent_latency.py [--agents expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar]
+    python benchmarks/agent_latency.py [--agents expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar,
+                                                 leaderboard_3cam]
                                        [--routes 0,1,2] [--out results/reference/agent_latency.json]
 
 Last line: `<agent>_sensor_ms=.. <agent>_agent_ms=..` for every agent.
@@ -24,14 +26,16 @@ sys.path.insert(0, str(ROOT))
 for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(k, "1")
 
-AGENTS = "expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar"
+AGENTS = "expert,map_follower,rules,tfpp_style,bfpp_cam,bfpp_lidar,leaderboard_3cam"
+# names for agents given as files: a Leaderboard 2.0 agent with three 800x600 cameras, LiDAR and radar
+FILES = {"leaderboard_3cam": str(ROOT / "benchmarks" / "lb_three_cam_agent.py")}
 
 
 def describe(agent_name: str) -> tuple[int, str | None]:
     """(parameters of the agent's learned model, 0 for rule-based and privileged agents; its inference backend)."""
     from wzbench.agent import resolve_agent
 
-    agent = resolve_agent(agent_name).load_class()()
+    agent = resolve_agent(FILES.get(agent_name, agent_name)).load_class()()
     model = getattr(agent, "model", None)
     params = int(sum(p.numel() for p in model.parameters())) if model is not None else 0
     return params, getattr(agent, "backend", None)
@@ -44,7 +48,8 @@ def measure(agent_name: str, routes: str) -> dict:
 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        run_benchmark(RunOptions(agent=agent_name, route_ids=routes, out=tmp, workers=0, progress=False))
+        run_benchmark(RunOptions(agent=FILES.get(agent_name, agent_name), route_ids=routes, out=tmp, workers=0,
+                                 progress=False))
         recs = json.loads((Path(tmp) / "results.json").read_text())["_checkpoint"]["records"]
     n = sum(r["timing"]["decisions"] for r in recs)
     sensor = sum(r["timing"]["sensor_ms"] * r["timing"]["decisions"] for r in recs) / max(n, 1)
