@@ -182,3 +182,65 @@ def test_stand_in_carla_without_the_real_package():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "wzbench.lbcompat.carla_shim"
+
+
+NPC_AGENT = '''
+import carla
+from agents.navigation.basic_agent import BasicAgent
+from leaderboard.autoagents.autonomous_agent import AutonomousAgent, Track
+from srunner.scenariomanager.carla_data_provider import CarlaDataProvider
+
+def get_entry_point():
+    return "Npc"
+
+class Npc(AutonomousAgent):
+    def setup(self, path_to_conf_file):
+        self.track = Track.MAP
+        self._agent = None
+
+    def sensors(self):
+        return [{"type": "sensor.speedometer", "reading_frequency": 20, "id": "speed"}]
+
+    def run_step(self, input_data, timestamp):
+        if self._agent is None:
+            hero = [a for a in CarlaDataProvider.get_world().get_actors() if a.attributes["role_name"] == "hero"][0]
+            self._agent = BasicAgent(hero, 30)
+            plan, prev = [], None
+            for transform, _ in self._global_plan_world_coord:
+                wp = CarlaDataProvider.get_map().get_waypoint(transform.location)
+                if prev is not None:
+                    plan.extend(self._agent.trace_route(prev, wp))
+                prev = wp
+            self._agent.set_global_plan(plan)
+            return carla.VehicleControl()
+        return self._agent.run_step()
+'''
+
+
+def test_global_route_planner_takes_the_routes_branch_at_a_fork():
+    carla = pytest.importorskip("carla")
+    if not hasattr(carla, "Map"):
+        pytest.skip("needs the real carla package")
+    from agents.navigation.global_route_planner import GlobalRoutePlanner
+    from agents.navigation.local_planner import RoadOption
+    from wzbench.scenarios.layout_io import load_layout
+    from wzbench.scenarios.opendrive import carla_map
+
+    layout = load_layout(ROOT / "scenarios" / "layouts" / "town01_fork_01.json")
+    wps = np.asarray(layout.route.waypoints)
+    trace = GlobalRoutePlanner(carla_map(layout), 2.0).trace_route(carla.Location(x=wps[0, 0], y=wps[0, 1]),
+                                                                   carla.Location(x=wps[-1, 0], y=wps[-1, 1]))
+    assert trace and all(isinstance(opt, RoadOption) for _, opt in trace)
+    end = trace[-1][0].transform.location
+    assert math.hypot(end.x - wps[-1, 0], end.y - wps[-1, 1]) < 2.5
+    gaps = [a.transform.location.distance(b.transform.location) for (a, _), (b, _) in zip(trace, trace[1:])]
+    assert max(gaps) < 2.5  # a continuous path along the lanes
+
+
+def test_npc_style_basic_agent_drives_through_carla_data_provider(tmp_path):
+    pytest.importorskip("carla").Map
+    f = tmp_path / "npc.py"
+    f.write_text(NPC_AGENT)
+    rec = _run(str(f), tmp_path / "run", ticks=300)
+    assert rec["status"] == "Failed - TickRuntime", rec  # drove until the tick cap
+    assert rec["scores"]["score_route"] > 5
