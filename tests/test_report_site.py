@@ -71,9 +71,13 @@ def test_site_shows_recorded_provenance_or_none_and_the_paired_comparison(tmp_pa
     a = write_run(tmp_path / "a", "alpha", [80.0] * n, layouts,
                   header={"provenance": {"git_commit": "abc123", "host": "ci"}})
     b = write_run(tmp_path / "b", "beta", [90.0] * (n - 1) + [10.0], layouts, collisions={2: [(1.0, 2.0)]})
+    (a / "wzbench").mkdir()
+    (a / "wzbench" / "summary.json").write_text('{"driving_efficiency": 87.5, "driving_smoothness": 0.25}')
     build_site([a, b], tmp_path / "site", ROOT / "scenarios" / "layouts", resamples=200)
     idx = _index(tmp_path / "site")
     runs = {r["name"]: r for r in idx["runs"]}
+    assert runs["alpha"]["efficiency"]["efficiency"]["value"] == 87.5
+    assert runs["alpha"]["efficiency"]["smoothness"]["value"] == 0.25 and runs["beta"]["efficiency"] is None
     assert runs["alpha"]["provenance"] == {"git_commit": "abc123", "host": "ci"}
     assert runs["beta"]["provenance"] is None  # shown as "not recorded"
     pair = idx["comparison"]["pairs"][0]

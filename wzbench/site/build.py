@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 
 from wzbench.errors import InputError
+from wzbench.runner.results import summary_path
 from wzbench.scenarios.layout_io import load_layout
 from wzbench.scenarios.model import OBJECT_COLOURS
 from wzbench.site.replay import load_replay, place_infractions, recording_dir
@@ -74,19 +75,22 @@ def _records(rs: ResultSet) -> dict[str, dict]:
 
 
 def _summary(rs: ResultSet) -> dict:
-    p = rs.path / "summary.json"
+    p = summary_path(rs.path)
     try:
         return json.loads(p.read_text()) if p.is_file() else {}
     except ValueError as exc:
         raise InputError(str(p), "<file>", f"not valid JSON ({exc})") from None
 
 
-def _efficiency(summary: dict, header: dict):
+def _efficiency(summary: dict, header: dict) -> dict | None:
+    """Bench2Drive's driving efficiency (and smoothness) where the run's summary records them."""
+    out = {}
     for src in (summary, header):
         for k, v in src.items():
-            if "efficiency" in k.lower() and isinstance(v, (int, float)):
-                return {"key": k, "value": v}
-    return None
+            for name in ("efficiency", "smoothness"):
+                if name in k.lower() and isinstance(v, (int, float)) and not isinstance(v, bool):
+                    out.setdefault(name, {"key": k, "value": v})
+    return out or None
 
 
 def _cost(records: dict[str, dict]) -> dict | None:

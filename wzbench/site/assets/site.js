@@ -116,7 +116,7 @@
 
   function leaderboard(D) {
     const head = ["run", "track", "routes", "DS", "RC", "IP", "SR %", "collisions", "device strikes",
-                  "efficiency", "ms / decision (sensors + agent)", "replays"];
+                  "efficiency %", "smoothness", "ms / decision (sensors + agent)", "replays"];
     const t = el("table", { id: "leaderboard" }, el("thead", {}, el("tr", {}, head.map((h, i) =>
       el("th", { cls: i < 2 ? "l" : null, text: h })))));
     const tb = el("tbody");
@@ -130,7 +130,8 @@
         el("td", { text: fmt(o.route_completion) }), el("td", { text: fmt(o.infraction_penalty, 3) }),
         el("td", { text: fmt(o.success_rate, 1) }), el("td", { text: o.collisions }),
         el("td", { text: o.device_strikes }),
-        el("td", { text: r.efficiency ? `${fmt(r.efficiency.value)} (${r.efficiency.key})` : "not recorded" }),
+        el("td", { text: r.efficiency && r.efficiency.efficiency ? fmt(r.efficiency.efficiency.value) : "not recorded" }),
+        el("td", { text: r.efficiency && r.efficiency.smoothness ? fmt(r.efficiency.smoothness.value, 3) : "not recorded" }),
         el("td", { text: c ? `${fmt(c.sensor_ms + c.agent_ms, 1)} (${fmt(c.sensor_ms, 1)} + ${fmt(c.agent_ms, 1)})` : "–" }),
         el("td", { text: r.recorded_routes })));
     }
