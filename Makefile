@@ -5,8 +5,13 @@ AGENT ?= bfpp_cam
 ROUTES ?= scenarios/workzoneplan228.xml
 WORKERS ?= 2
 export SDL_VIDEODRIVER ?= offscreen
+# exact versions of every dependency for Python 3.11 on x86-64 Linux (`make lock` regenerates it; docs/reproducibility.md)
+LOCK := requirements.lock
+PIP_VERSION := 26.3.1
+PIP_TOOLS_VERSION := 7.7.0
+LOCK_EXTRAS := --extra test --extra ray --extra carla
 
-.PHONY: install test scenarios validate bench compare clean
+.PHONY: install lock test scenarios validate bench compare clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -22,8 +27,16 @@ install: $(BIN)/python
 	@command -v chromium >/dev/null || \
 		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "warning: install Debian's chromium (apt-get install chromium) for the report's browser test"
-	$(BIN)/pip install -q --upgrade pip >/dev/null
-	$(BIN)/pip install -q -e ".[test,ray,carla]"
+	$(BIN)/pip install -q pip==$(PIP_VERSION) >/dev/null
+	$(BIN)/pip install -q -r $(LOCK)
+	$(BIN)/pip install -q --no-deps -e .
+
+# regenerate the lock from pyproject.toml's ranges; pip-tools runs in its own venv, so the lock never lists it
+lock:
+	$(PY) -m venv .venv-lock
+	.venv-lock/bin/pip install -q pip==$(PIP_VERSION) pip-tools==$(PIP_TOOLS_VERSION)
+	.venv-lock/bin/pip-compile -q --strip-extras --allow-unsafe --no-emit-index-url --no-emit-find-links \
+		$(LOCK_EXTRAS) -o $(LOCK) pyproject.toml
 
 test: install
 	$(BIN)/python -m pytest
@@ -46,4 +59,4 @@ compare: install
 		--out results/compare_$(notdir $(call _rdir,$(A)))_vs_$(notdir $(call _rdir,$(B)))
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) .venv-lock build *.egg-info
