@@ -31,7 +31,7 @@ from agents.navigation.local_planner import RoadOption
 from wzbench.agent import GROUND_TRUTH, MAP, SENSORS, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
-from wzbench.lbcompat import install, is_leaderboard_class, load_agent_module
+from wzbench.lbcompat import install, load_agent_module
 from wzbench.lbcompat.world import WORLD
 
 EXAMPLE = Path(__file__).resolve().parent / "examples" / "lb_example_agent.py"
@@ -158,10 +158,3 @@ def make_adapter(agent_path: str | Path, class_name: str | None = None) -> type:
     return type(f"Leaderboard_{class_name or 'entry_point'}", (LeaderboardAdapter,),
                 {"agent_path": path, "agent_class": class_name})
 
-
-def adapter_for(path: str | Path, class_name: str | None, cls=None) -> type | None:
-    """The adapter class when `cls` (or the file's entry point) is a leaderboard agent, else None."""
-    module = load_agent_module(path)
-    if cls is None:
-        cls = entry_class(module, path, class_name)
-    return make_adapter(path, class_name) if is_leaderboard_class(cls) else None
