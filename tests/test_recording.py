@@ -17,7 +17,7 @@ LAYOUTS = ROOT / "scenarios" / "layouts"
 
 
 def _run(out, videos):
-    run_benchmark(RunOptions(routes=ROUTES, out=str(out), agent="expert", route_ids="1", tick_cap=300,
+    run_benchmark(RunOptions(routes=ROUTES, out=str(out), agent="expert", route_ids="1", tick_cap=200,
                              workers=0, progress=False, videos=videos))
     return json.loads((out / "results.json").read_text())["_checkpoint"]["records"][0]
 

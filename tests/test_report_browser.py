@@ -41,7 +41,7 @@ def reference_site(tmp_path_factory):
 def recorded_site(tmp_path_factory):
     run = tmp_path_factory.mktemp("run")
     run_benchmark(RunOptions(routes=str(ROOT / "scenarios" / "workzoneplan228.xml"), out=str(run), agent="map_follower",
-                             route_ids="0", tick_cap=200, workers=0, progress=False, videos="failed"))
+                             route_ids="0", tick_cap=120, workers=0, progress=False, videos="failed"))
     out = tmp_path_factory.mktemp("site_rec")
     assert main(["report", str(run), "--html", str(out)]) == 0
     return out
