@@ -1,7 +1,8 @@
 """Leaderboard 2.0 / Bench2Drive module paths for agents written for them (see docs/leaderboard.md).
 
-This folder holds stand-in packages at the real import paths: ``leaderboard.autoagents.autonomous_agent``
-(AutonomousAgent, Track; the old ``leaderboard.autonomous_agents`` path is an alias),
+wzbench/lbcompat/paths holds stand-in packages at the real import paths:
+``leaderboard.autoagents.autonomous_agent`` (AutonomousAgent, Track; the old ``leaderboard.autonomous_agents``
+path is an alias),
 ``leaderboard.utils.route_manipulation`` and ``srunner.scenariomanager.carla_data_provider`` /
 ``srunner.scenariomanager.timer``. :func:`install` puts them first on ``sys.path`` (a real leaderboard or
 scenario_runner checkout would need a CARLA server) and makes ``carla`` importable: the real package when it
@@ -14,7 +15,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-COMPAT_DIR = Path(__file__).resolve().parent
+COMPAT_DIR = Path(__file__).resolve().parent / "paths"  # holds only leaderboard/ and srunner/
 STANDIN_PACKAGES = ("leaderboard", "srunner")
 
 
