@@ -1,6 +1,6 @@
 """OpenDRIVE maps: every layout's scenarios/opendrive/<layout_id>.xodr is current, loads in CARLA's own parser
 (carla.Map), has each layout lane with its width, lane centres within 0.05 m of the compiled world's, and every
-route waypoint (layout and route XML) on a driving lane."""
+route waypoint of the route XML on a driving lane."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
