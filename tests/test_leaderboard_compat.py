@@ -244,3 +244,35 @@ def test_npc_style_basic_agent_drives_through_carla_data_provider(tmp_path):
     rec = _run(str(f), tmp_path / "run", ticks=300)
     assert rec["status"] == "Failed - TickRuntime", rec  # drove until the tick cap
     assert rec["scores"]["score_route"] > 5
+
+
+def test_opendrive_map_sensor_reads_at_its_frequency():
+    import xml.etree.ElementTree as ET
+
+    from wzbench.runner.extra_sensors import ExtraSensors
+    from wzbench.scenarios.layout_io import load_layout
+
+    layout = load_layout(ROOT / "scenarios" / "layouts" / "town01_fork_01.json")
+    spec = SensorSpec("sensor.opendrive_map", "map", params={"reading_frequency": 1})
+    reader = ExtraSensors([spec], layout, seed=0)
+    ticks = [t for t in range(60) if "map" in reader.read(None, t, t * 0.05)]
+    assert ticks == [0, 21, 41]  # first tick, then once more than 1 s passed (float time, as the leaderboard)
+    text = reader.read(None, 63, 63 * 0.05)["map"]["opendrive"]
+    assert text == (ROOT / "scenarios" / "opendrive" / "town01_fork_01.xodr").read_text()
+    assert ET.fromstring(text).tag == "OpenDRIVE"
+
+
+def test_world_state_is_refused_on_the_sensors_track(tmp_path):
+    f = tmp_path / "npc_sensors.py"
+    f.write_text(NPC_AGENT.replace("Track.MAP", "Track.SENSORS"))
+    rec = _run(str(f), tmp_path / "run", ticks=20)
+    assert rec["status"] == "Failed - Agent crashed"
+    assert "privileged" in rec["fault"] and "Track.MAP" in rec["fault"]
+
+
+def test_a_native_class_named_by_get_entry_point(tmp_path):
+    f = tmp_path / "native_entry.py"
+    f.write_text("from wzbench.agent import BaseAgent\n\ndef get_entry_point():\n    return 'Mine'\n\n"
+                 "class Mine(BaseAgent):\n    pass\n")
+    cls = resolve_agent(str(f)).load_class()
+    assert cls.__name__ == "Mine" and not hasattr(cls, "agent_path")  # native: no adapter
