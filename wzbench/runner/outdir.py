@@ -72,10 +72,12 @@ class OutDirLock:
 
 
 def remove_stale_temp(out: str | os.PathLike, names: tuple[str, ...]) -> list[Path]:
-    """Delete ``.<name>.*.tmp`` files of the given result file names in `out`; returns what was removed."""
+    """Delete ``.<name>.*.tmp`` files of the given result file names (paths under `out`, e.g.
+    ``wzbench/summary.json``) next to them; returns what was removed."""
     removed = []
     for name in names:
-        for p in Path(out).glob(f".{name}.*.tmp"):
+        target = Path(out) / name
+        for p in target.parent.glob(f".{target.name}.*.tmp"):
             try:
                 p.unlink()
                 removed.append(p)
