@@ -17,7 +17,7 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "run", help="run an agent over the route set and score it (Bench2Drive / leaderboard 2.0 protocol)",
         description="Run an agent over work-zone routes; writes results.json (leaderboard checkpoint layout), "
-                    "routes.csv and summary.json under --out after every route.")
+                    "routes.csv and wzbench/summary.json under --out after every route.")
     p.add_argument("--agent", required=True,
                    help="registered name (expert, map_follower, bfpp_cam, ...) or path/to/file.py:ClassName")
     p.add_argument("--routes", default=ROUTES_DEFAULT, help=f"Bench2Drive route XML (default {ROUTES_DEFAULT})")
