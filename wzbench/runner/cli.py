@@ -19,7 +19,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
         description="Run an agent over work-zone routes; writes results.json (leaderboard checkpoint layout), "
                     "routes.csv and wzbench/summary.json under --out after every route.")
     p.add_argument("--agent", required=True,
-                   help="registered name (expert, map_follower, bfpp_cam, ...) or path/to/file.py:ClassName")
+                   help="registered name (expert, map_follower, bfpp_cam, ...) or path/to/file.py[:ClassName] "
+                        "(a wzbench agent, or a Leaderboard 2.0 agent run unchanged: docs/leaderboard.md)")
     p.add_argument("--routes", default=ROUTES_DEFAULT, help=f"Bench2Drive route XML (default {ROUTES_DEFAULT})")
     p.add_argument("--route-ids", default=None, help="subset of route ids and ranges, e.g. '0-11,40' (default: all)")
     p.add_argument("--out", default=None, help="output folder (default results/<agent>)")
