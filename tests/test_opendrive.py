@@ -103,3 +103,16 @@ def test_map_loads_and_matches_the_world(path):
     assert not off, f"{len(off)} route points off the driving lanes, first {off[0]}"
     objects = ET.fromstring(built.text).findall(".//objects/object")
     assert len(objects) == len(layout.devices) + len(layout.props)
+
+
+def test_lane_marks_follow_the_marking_rule_at_a_fork():
+    """One-lane fork: each branch's line facing the other branch is not painted until the two separate (the
+    marking rule), while the approach lane keeps its painted lines."""
+    layout = load_layout(ROOT / "scenarios" / "layouts" / "town01_fork_01.json")
+    root = ET.fromstring(build(layout).text)
+    for road in root.findall("road"):
+        types = [m.get("type") for m in road.iter("roadMark")]
+        if road.get("junction") == "-1":
+            assert "none" not in types[:2] and "solid" in types
+        else:
+            assert "none" in types, road.get("id")  # the gore: no line across the other branch
