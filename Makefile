@@ -4,6 +4,7 @@ BIN := $(VENV)/bin
 AGENT ?= bfpp_cam
 ROUTES ?= scenarios/workzoneplan228.xml
 WORKERS ?= 2
+REPS ?= 1
 export SDL_VIDEODRIVER ?= offscreen
 # exact versions of every dependency for Python 3.11 on x86-64 Linux (`make lock` regenerates it; docs/reproducibility.md)
 LOCK := requirements.lock
@@ -47,8 +48,13 @@ scenarios: install
 validate: install
 	$(BIN)/wzbench scenarios validate
 
+# make bench SUBSET=mini: only the routes of scenarios/subsets/mini.txt, into results/<agent>_mini
+SUBSET_FILE = scenarios/subsets/$(SUBSET).txt
 bench: install
-	$(BIN)/wzbench run --agent $(AGENT) --routes $(ROUTES) --workers $(WORKERS) --resume --out results/$(AGENT)
+	$(if $(SUBSET),@test -f $(SUBSET_FILE) || { echo "no subset $(SUBSET_FILE)"; exit 2; })
+	$(BIN)/wzbench run --agent $(AGENT) --routes $(ROUTES) --workers $(WORKERS) --repetitions $(REPS) --resume \
+		$(if $(SUBSET),--route-ids $(shell cat $(SUBSET_FILE) 2>/dev/null)) \
+		--out results/$(AGENT)$(if $(SUBSET),_$(SUBSET))$(if $(filter-out 1,$(REPS)),_reps$(REPS))
 
 # make compare A=results/expert B=results/map_follower (or A=expert B=map_follower) [INTERSECT=1] [RESAMPLES=N] [SEED=S]
 _rdir = $(if $(wildcard $(1)/.),$(patsubst %/,%,$(1)),results/$(patsubst %/,%,$(1)))
