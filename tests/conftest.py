@@ -1,6 +1,13 @@
 """Shared test fixtures."""
-import pytest
-import torch
+import sys
+
+assert "numpy" not in sys.modules, "numpy was imported before wzbench: its machine pins (wzbench.pins) would not apply"
+import wzbench  # noqa: E402  (first: sets the machine pins before NumPy and torch are imported)
+
+wzbench.pins.apply_torch()  # as the runner does before it imports an agent
+
+import pytest  # noqa: E402
+import torch  # noqa: E402
 
 
 @pytest.fixture

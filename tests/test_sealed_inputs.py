@@ -289,7 +289,8 @@ def test_a_second_run_into_a_locked_folder_names_the_holder(tmp_path):
 
 def test_resume_removes_temporary_files_a_killed_run_left(tmp_path):
     run(tmp_path, "expert", route_ids="0")
-    stale = [tmp_path / ".summary.json.abc123.tmp", tmp_path / ".results.json.x_9.tmp"]
+    stale = [tmp_path / "wzbench" / ".summary.json.abc123.tmp", tmp_path / ".results.json.x_9.tmp",
+             tmp_path / ".summary.json.old0.tmp"]  # the last: where a folder of the old layout kept its summary
     for p in stale:
         p.write_text("{")
     keep = tmp_path / "notes.tmp"

@@ -1,4 +1,7 @@
 """wzbench: closed-loop benchmark for autonomous driving in road work zones."""
+from wzbench import pins as _pins
+
+_pins.apply()  # before anything imports NumPy or torch (wzbench.pins)
 
 __version__ = "0.1.0"
 PROTOCOL = "wzbench-v2"  # v2: points passed only from within 15 m; the other fork branch is not a route lane

@@ -7,6 +7,7 @@ An agent is any object with::
     sensors() -> list[SensorSpec | dict]
     setup(plan: RoutePlan, config: dict) -> None
     check_config(config: dict) -> None   # optional classmethod, run once before any route (InputError)
+    weights_files(config: dict) -> list   # optional classmethod: the files it drives with (provenance)
     run_step(obs: Observation, timestamp: float) -> wzbench.control.Control
     destroy() -> None
 
@@ -490,6 +491,12 @@ class AgentSpec:
             raise
         except Exception as exc:  # noqa: BLE001 - a bad config is the user's input, never a traceback
             raise InputError("--agent-config", self.name, f"{type(exc).__name__}: {exc}") from None
+
+    def weights_files(self, config: dict) -> list[Path]:
+        """The weights files the agent drives with, from the class's optional ``weights_files(config)``
+        classmethod (recorded with their sha256 in the run's provenance); [] without the hook."""
+        hook = getattr(self.load_class(), "weights_files", None)
+        return [Path(p) for p in hook(dict(config))] if hook is not None else []
 
 
 def check_config_keys(config: dict, allowed, agent: str) -> None:

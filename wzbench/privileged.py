@@ -10,12 +10,13 @@ whatever an agent does to what it was given, the trajectory cannot change.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import fields, is_dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from wzbench.geometry import rect_corners
+from wzbench.sim.world import DeviceArrays
 
 
 def read_only(array) -> np.ndarray:
@@ -89,23 +90,7 @@ class VehicleView(NamedTuple):
     width: float
 
 
-@dataclass(frozen=True, slots=True)
-class ObjectTable:
-    """Devices (or props) as read-only column arrays: the same columns as the world's device table."""
-
-    ids: np.ndarray
-    types: np.ndarray  # device type, or prop kind
-    xy: np.ndarray
-    yaw: np.ndarray
-    length: np.ndarray
-    width: np.ndarray
-    height: np.ndarray
-    knocked: np.ndarray
-    blueprints: np.ndarray
-    classes: np.ndarray  # "static" | "pedestrian"
-
-    def __len__(self) -> int:
-        return len(self.ids)
+ObjectTable = DeviceArrays  # the world's table type: frozen; an agent's copy holds read-only arrays
 
 
 DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")

@@ -49,6 +49,10 @@ class BFAgent(BFPPAgent):
         check_config_keys(config, (), cls.__name__)
         weights_file(cls.VARIANT)
 
+    @classmethod
+    def weights_files(cls, config: dict) -> list[Path]:
+        return [weights_file(cls.VARIANT)]
+
     def __init__(self, variant: str = "distinct", weights: str | None = None, threads: int = 1, **_):
         self.weights = weights_file(variant, weights)
         self.variant = variant

@@ -53,6 +53,10 @@ class BFPPAgent:
         weights_file(cls.VARIANT)
         resolve_backend(None)
 
+    @classmethod
+    def weights_files(cls, config: dict) -> list[Path]:
+        return [weights_file(cls.VARIANT)]
+
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
         self.weights = weights_file(variant, weights)

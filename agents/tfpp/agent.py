@@ -51,6 +51,10 @@ class TFPPAgent:
         weights_file(config.get("weights"))
         resolve_backend(None)
 
+    @classmethod
+    def weights_files(cls, config: dict) -> list[Path]:
+        return [weights_file(config.get("weights"))]
+
     def __init__(self, weights: str | None = None, threads: int = 1, backend: str | None = None, **_):
         self.weights = weights_file(weights)
         torch.set_num_threads(max(1, int(threads)))

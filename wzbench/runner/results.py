@@ -16,6 +16,7 @@ from pathlib import Path
 
 from wzbench import PROTOCOL, __version__
 from wzbench.errors import InputError
+from wzbench.provenance import resume_conflict
 from wzbench.runner import b2d
 from wzbench.runner import scoring as S
 from wzbench.scenarios.layout_io import atomic_write_text
@@ -65,6 +66,16 @@ class ResultsStore:
             if data.get(name) != self.header.get(name):
                 raise InputError(str(path), name, f"was {data.get(name)!r}, this run has {self.header.get(name)!r}; "
                                  "resume with the same settings or choose another --out")
+        old = data.get("provenance")
+        conflict = resume_conflict(old, self.header.get("provenance") or {})
+        if conflict:
+            raise InputError(str(path), "provenance", f"{conflict}; resume with the same catalogue and weights or "
+                             "choose another --out")
+        previous = list(data.get("provenance_previous") or [])
+        if old and old != self.header.get("provenance"):
+            previous.append(old)  # the records before this resume were made under it
+        if previous:
+            self.header["provenance_previous"] = previous
         for rec in records:
             key = rec.get("route_id")
             if key not in self.order:
@@ -120,6 +131,8 @@ class ResultsStore:
         out = {"protocol": PROTOCOL, "agent": self.header.get("agent"), "track": self.header.get("track")}
         out.update(S.summary(self.ordered(), self.schedule))
         out.update(b2d_summary(self.ordered()))
+        if self.header.get("provenance"):
+            out["provenance"] = self.header["provenance"]
         return out
 
     def routes_csv(self) -> str:
@@ -206,6 +219,12 @@ def format_table(summary: dict) -> str:
                 f"{b['collisions']:>6}{b['device_strikes']:>8}{b['missing']:>6}{b['crashed']:>6}")
 
     lines.append(row("overall", summary))
+    rep = summary.get("repetitions")
+    if rep:
+        lines.append(f"-- across {rep['repetitions']} repetitions (seeds): DS {rep['driving_score_mean']:.2f} +- "
+                     f"{rep['driving_score_spread']:.2f} (each: "
+                     f"{', '.join(f'{v:.2f}' for v in rep['driving_score_by_repetition'])}); per route std "
+                     f"{rep['route_std_mean']:.2f} on average, {rep['routes_with_range_over_10']} routes range over 10 DS")
     for name, _field in S.BREAKDOWNS:
         groups = summary.get(f"by_{name}", {})
         if not groups:
@@ -218,8 +237,11 @@ def format_table(summary: dict) -> str:
 
 def without_wall_clock(doc: dict) -> dict:
     """A copy of a results.json document without its wall-clock fields (`meta.duration_system` of the records
-    and of the global record, each record's `timing`): what must be identical between two runs of one seed."""
+    and of the global record, each record's `timing`) and its provenance (the process and checkout it ran in):
+    what must be identical between two runs of one seed."""
     doc = json.loads(json.dumps(doc))
+    doc.pop("provenance", None)
+    doc.pop("provenance_previous", None)
     ck = doc["_checkpoint"]
     for r in ck["records"] + ([ck["global_record"]] if ck.get("global_record") else []):
         r.get("meta", {}).pop("duration_system", None)

@@ -14,15 +14,16 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from wzbench import PROTOCOL, SEED_NAMESPACE
+from wzbench import PROTOCOL, SEED_NAMESPACE, pins
 from wzbench.agent import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
 from wzbench.runner import scoring as S
 from wzbench.runner.episode import RouteTask
 from wzbench.runner.executor import InProcessExecutor, LocalPoolExecutor, RayExecutor, Watchdog
+from wzbench.provenance import run_provenance
 from wzbench.runner.outdir import OutDirLock, check_out_dir, remove_stale_temp
-from wzbench.runner.results import RESULTS, ROUTES_CSV, SUMMARY, ResultsStore, format_table
+from wzbench.runner.results import OLD_SUMMARY, RESULTS, ROUTES_CSV, SUMMARY, ResultsStore, format_table
 
 MAX_RERUNS = 2  # extra attempts for `Simulation crashed`
 
@@ -176,6 +177,7 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     _check_options(o)
     o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
     out = check_out_dir(o.out)
+    pins.apply_torch()  # before the agent's module can import torch (wzbench.pins)
     agent = resolve_agent(o.agent)
     if not Path(o.routes).is_file():
         raise InputError(o.routes, "<file>", "route file not found")
@@ -183,15 +185,17 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     if (out / RESULTS).exists() and not o.resume:
         raise InputError(str(out / RESULTS), "<file>", "results already exist; pass --resume to continue them "
                          "or choose another --out")
+    weights = agent.weights_files(tasks[0].agent_config) if tasks else []
+    provenance = run_provenance(o.routes, weights)
     with OutDirLock(out):
-        remove_stale_temp(out, (RESULTS, ROUTES_CSV, SUMMARY))
-        return _run_locked(o, tasks, schedule)
+        remove_stale_temp(out, (RESULTS, ROUTES_CSV, SUMMARY, OLD_SUMMARY))
+        return _run_locked(o, tasks, schedule, provenance)
 
 
-def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict]) -> tuple[dict, int]:
+def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict], provenance: dict) -> tuple[dict, int]:
     header = {"protocol": PROTOCOL, "agent": o.agent, "track": None, "routes_file": str(o.routes),
               "route_ids": o.route_ids or "all", "repetitions": o.repetitions, "base_seed": o.seed,
-              "tick_cap": o.tick_cap, "scheduled": len(schedule)}
+              "tick_cap": o.tick_cap, "scheduled": len(schedule), "provenance": provenance}
     store = ResultsStore(o.out, header, schedule, resume=o.resume)
     done = store.done_keys()
     todo = [t for t in tasks if t.key not in done]

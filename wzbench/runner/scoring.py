@@ -268,4 +268,45 @@ def summary(records: list[dict], schedule: list[dict]) -> dict:
             if s["route_id"] in by_key:
                 groups[g].append(by_key[s["route_id"]])
         out[f"by_{name}"] = {g: _block(groups[g], sizes[g]) for g in sorted(sizes)}
+    spread = repetition_spread(records)
+    if spread is not None:
+        out["repetitions"] = spread
     return out
+
+
+def _std(values: list[float]) -> float:
+    n = len(values)
+    if n < 2:
+        return 0.0
+    m = sum(values) / n
+    return math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
+
+
+def repetition_spread(records: list[dict]) -> dict | None:
+    """DS across repetitions (each a seed of its own), when records hold more than one repetition.
+
+    Overall: the mean DS of each repetition over its routes, their mean and sample standard deviation (the
+    spread of the headline number). Per route: mean, sample std, min and max of its DS over its repetitions.
+    """
+    by_rep: dict[int, list[float]] = defaultdict(list)
+    by_route: dict[int, list[float]] = defaultdict(list)
+    for r in records:
+        route, rep = parse_route_key(r["route_id"])
+        ds = r["scores"]["score_composed"]
+        by_rep[rep].append(ds)
+        by_route[route].append(ds)
+    if len(by_rep) < 2:
+        return None
+    overall = [sum(v) / len(v) for _, v in sorted(by_rep.items())]
+    per_route = {str(k): {"mean": round(sum(v) / len(v), 3), "std": round(_std(v), 3), "min": min(v), "max": max(v),
+                          "repetitions": len(v)} for k, v in sorted(by_route.items())}
+    stds = [p["std"] for p in per_route.values() if p["repetitions"] > 1]
+    return {
+        "repetitions": len(by_rep),
+        "driving_score_by_repetition": [round(v, 3) for v in overall],
+        "driving_score_mean": round(sum(overall) / len(overall), 3),
+        "driving_score_spread": round(_std(overall), 3),
+        "route_std_mean": round(sum(stds) / len(stds), 3) if stds else 0.0,
+        "routes_with_range_over_10": sum(1 for p in per_route.values() if p["max"] - p["min"] > 10.0),
+        "by_route": per_route,
+    }

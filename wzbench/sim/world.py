@@ -53,9 +53,10 @@ PROP_BLUEPRINTS = {
 TRAFFIC_BLUEPRINT = "vehicle.lincoln.mkz_2020"
 
 
-@dataclass
+@dataclass(frozen=True, slots=True)
 class DeviceArrays:
-    """Column arrays of devices (or props); xy / yaw / height / knocked are live views of the world state."""
+    """Column arrays of devices (or props). The world's own tables are live views of its state (xy / yaw /
+    height / knocked move); agents get sealed copies with read-only arrays (wzbench.privileged)."""
 
     ids: np.ndarray
     types: np.ndarray  # str: device type, or prop kind

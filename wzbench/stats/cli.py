@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
 from wzbench.errors import InputError
@@ -37,6 +39,7 @@ def compare_dirs(dirs, out, intersect=False, resamples=P.DEFAULT_RESAMPLES, seed
     runs = [load_result_dir(d) for d in dirs]
     al = align(runs, intersect=intersect)
     doc, samples = run_compare(al, resamples=resamples, seed=seed)
+    doc["provenance_warnings"] = provenance_warnings(dirs)
     out = Path(out or f"results/compare_{Path(dirs[0]).name}_vs_{Path(dirs[1]).name}")
     if out.exists() and not out.is_dir():
         raise InputError(str(out), "--out", "exists and is not a directory")
@@ -54,9 +57,30 @@ def compare_dirs(dirs, out, intersect=False, resamples=P.DEFAULT_RESAMPLES, seed
     return doc
 
 
+def provenance_warnings(dirs) -> list[str]:
+    """One line per way in which each run after the first was made differently from the first (wzbench.provenance:
+    catalogue, code, packages, machine, pins; an agent's own weights are expected to differ)."""
+    from wzbench.provenance import differences
+
+    def provenance(d):
+        path = Path(d) / "results.json"
+        try:
+            return json.loads(path.read_text()).get("provenance") if path.is_file() else None
+        except (OSError, ValueError):
+            return None
+
+    first = provenance(dirs[0])
+    out = []
+    for d in dirs[1:]:
+        out += [f"{Path(d).name} vs {Path(dirs[0]).name}: {line}" for line in differences(first, provenance(d))]
+    return out
+
+
 def cmd_compare(args) -> int:
     doc = compare_dirs(args.dirs, args.out, intersect=args.intersect, resamples=args.resamples, seed=args.seed,
                        layouts=args.layouts, plots=not args.no_plots)
+    for w in doc["provenance_warnings"]:
+        print(f"warning: provenance: {w}", file=sys.stderr)
     for n in doc["notes"]:
         print(f"note: {n}")
     for c in doc["comparisons"]:

@@ -1,0 +1,48 @@
+"""References are law: committed reference routes give their committed trajectory hashes on this install.
+
+For every agent with a reference run under results/reference/, a spread sample of its routes is driven again
+and each trajectory hash must equal the committed one. Privileged and rule-based agents: the quickest route
+(fewest ticks in the reference) of each of 12 equal slices of the route ids; learned agents: the quickest route
+of each half. A change that moves a reference regenerates it in the same commit (docs/reproducibility.md).
+"""
+import json
+from pathlib import Path
+
+import pytest
+
+from wzbench.runner.run import RunOptions, run_benchmark
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "results" / "reference"
+SLICES = {"expert": 12, "map_follower": 12, "rules": 12, "bfpp_cam": 2, "bfpp_lidar": 2, "tfpp_style": 2,
+          "bf_integrated": 2, "bf_distinct": 2}
+
+
+def reference_records(agent: str) -> list[dict]:
+    return json.loads((REFERENCE / agent / "results.json").read_text())["_checkpoint"]["records"]
+
+
+def sample(records: list[dict], slices: int) -> list[dict]:
+    """The record with the fewest ticks in each of `slices` equal slices of the records (in route order)."""
+    n = len(records)
+    return [min(records[k * n // slices:(k + 1) * n // slices], key=lambda r: (r["ticks"], r["index"]))
+            for k in range(slices)]
+
+
+def test_every_reference_agent_is_sampled():
+    have = sorted(p.parent.name for p in REFERENCE.glob("*/results.json"))
+    assert have == sorted(SLICES)
+
+
+@pytest.mark.parametrize("agent", sorted(SLICES))
+def test_reference_routes_reproduce_their_hashes(tmp_path, agent):
+    records = reference_records(agent)
+    picked = sample(records, SLICES[agent])
+    ids = ",".join(str(r["route_id"].split("_")[1]) for r in picked)
+    doc = json.loads((REFERENCE / agent / "results.json").read_text())
+    run_benchmark(RunOptions(agent=agent, route_ids=ids, out=str(tmp_path), workers=2, progress=False,
+                             seed=doc.get("base_seed", 0), tick_cap=doc.get("tick_cap", 4000)))
+    got = {r["route_id"]: r for r in json.loads((tmp_path / "results.json").read_text())["_checkpoint"]["records"]}
+    moved = {r["route_id"]: (r["scores"]["score_composed"], got[r["route_id"]]["scores"]["score_composed"])
+             for r in picked if got[r["route_id"]]["trajectory_hash"] != r["trajectory_hash"]}
+    assert moved == {}, f"{agent}: routes whose hash moved (reference DS, now DS): {moved}"
