@@ -1,14 +1,12 @@
 """Bench2Drive's tools on a wzbench run folder: only results.json at the top, per-route metric_info.json at 10 Hz in
 Bench2Drive's layout, min-speed events that leave the driving score alone, and Driving Efficiency / Smoothness in
-the summary equal to Bench2Drive's formulas recomputed here from the files (and, with BENCH2DRIVE_ROOT set to a
-Bench2Drive checkout, to its own tools' output)."""
+the summary equal to Bench2Drive's formulas recomputed here from the files. Bench2Drive's own tools are run
+against a folder by benchmarks/check_bench2drive_tools.py (it needs a Bench2Drive checkout, which is not ours to
+ship)."""
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -90,20 +88,6 @@ def test_summary_equals_bench2drives_formulas(run):
     s = json.loads(summary_path(out).read_text())
     assert s["driving_efficiency"] == pytest.approx(_efficiency(records), rel=1e-9)
     assert s["driving_smoothness"] == pytest.approx(_smoothness(out, records), rel=1e-9)
-
-
-@pytest.mark.skipif(not os.environ.get("BENCH2DRIVE_ROOT"), reason="BENCH2DRIVE_ROOT (a Bench2Drive checkout) not set")
-def test_bench2drives_own_tools_agree(run):
-    out, _ = run
-    tools = Path(os.environ["BENCH2DRIVE_ROOT"]) / "tools"
-    subprocess.run([sys.executable, str(tools / "merge_route_json.py"), "-f", str(out)], check=True,
-                   capture_output=True)
-    res = subprocess.run([sys.executable, str(tools / "efficiency_smoothness_benchmark.py"), "-f",
-                          str(out / "merged.json"), "-m", str(out)], check=True, capture_output=True, text=True)
-    s = json.loads(summary_path(out).read_text())
-    eff = float(re.search(r"Driving Efficiency=(\S+)", res.stdout).group(1))
-    smooth = float(re.search(r"Driving Smoothness=(\S+)", res.stdout).group(1))
-    assert (eff, smooth) == pytest.approx((s["driving_efficiency"], s["driving_smoothness"]))
 
 
 def test_min_speed_checkpoints_against_the_traffic():
