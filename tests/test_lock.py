@@ -1,5 +1,6 @@
 """The install is the lock: `make install` installs requirements.lock exactly, and the lock honours pyproject."""
 import re
+import sysconfig
 import tomllib
 from importlib import metadata
 from pathlib import Path
@@ -22,7 +23,10 @@ def locked() -> dict[str, str]:
 
 
 def test_the_environment_is_exactly_the_lock():
-    installed = {canonicalize_name(d.metadata["Name"]): d.version for d in metadata.distributions()}
+    # the environment's own site-packages only: imported packages may add folders of vendored copies to sys.path
+    # (ray's thirdparty_files holds colorama and psutil), which are not installed distributions
+    site = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    installed = {canonicalize_name(d.metadata["Name"]): d.version for d in metadata.distributions(path=site)}
     installed = {k: v for k, v in installed.items() if k not in NOT_LOCKED}
     pins = locked()
     assert sorted(set(installed) - set(pins)) == [], "installed but not in the lock (make lock, then make install)"
