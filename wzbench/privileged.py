@@ -66,10 +66,6 @@ class EgoView(NamedTuple):
     width: float
     wheelbase: float
 
-    @classmethod
-    def of(cls, ego) -> "EgoView":
-        return cls(ego.x, ego.y, ego.yaw, ego.speed, ego.steer_angle, ego.accel, ego.length, ego.width, ego.wheelbase)
-
     def corners(self) -> np.ndarray:
         return rect_corners(self.x, self.y, self.yaw, self.length, self.width)
 
@@ -93,8 +89,8 @@ class VehicleView(NamedTuple):
 ObjectTable = DeviceArrays  # the world's table type: frozen; an agent's copy holds read-only arrays
 
 
-DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")
-_tuple_new = tuple.__new__  # builds the named tuples below without their argument handling (every tick)  # what the world moves; the rest is fixed for a route
+DYNAMIC_COLUMNS = ("xy", "yaw", "height", "knocked")  # what the world moves; the rest is fixed for a route
+_tuple_new = tuple.__new__  # builds the named tuples below without their argument handling (every tick)
 
 
 class GroundTruthSource:
