@@ -6,10 +6,11 @@ race safely) and run with one intra-op thread. Sessions are kept per process, so
 once for all its routes.
 
 Backends: `torch` (eager), `onnx` (ONNX Runtime; an error if it cannot be used), `auto` (ONNX Runtime when
-`onnxruntime` and `onnx` import and the export succeeds, else eager torch with one warning line). Choose with
-the agent's `backend=` argument or the `WZBENCH_BACKEND` environment variable; the default is `auto`.
-Both backends are deterministic; their outputs differ by float rounding (about 1e-4), so closed-loop runs
-are bit-reproducible per backend, not across backends.
+`onnxruntime` and `onnx` import and the export succeeds, else eager torch with one warning line), `onnx_int8`
+(a committed int8 graph made by `wzbench-train quantize`, agents/bfpp/quantize.py; agents that have one).
+Choose with the agent's `backend=` argument or the `WZBENCH_BACKEND` environment variable; the default is `auto`.
+Every backend is deterministic; torch and onnx differ by float rounding (about 1e-4) and int8 by quantization,
+so closed-loop runs are bit-reproducible per backend, not across backends.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ import torch
 
 from wzbench.errors import InputError
 
-BACKENDS = ("auto", "onnx", "torch")
+BACKENDS = ("auto", "onnx", "onnx_int8", "torch")
 OPSET = 17
 _SESSIONS: dict[str, object] = {}
 
@@ -128,14 +129,18 @@ def source_sha256(model: torch.nn.Module) -> str:
 
 def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
                example: tuple[torch.Tensor, ...], input_names: Sequence[str],
-               output_names: Sequence[str]) -> OnnxModel | None:
+               output_names: Sequence[str], int8: Path | None = None) -> OnnxModel | None:
     """The ONNX Runtime model for `weights` under `backend`, or None for eager torch.
 
     `model(*example)` returns a dict; its `output_names` entries become the graph's outputs (exported only when
-    the cache has no export yet)."""
+    the cache has no export yet). `onnx_int8` runs the graph file `int8` (already checked by the caller)."""
     name = resolve_backend(backend)
     if name == "torch":
         return None
+    if name == "onnx_int8":
+        if int8 is None:
+            raise InputError(str(weights), "backend", "this agent has no int8 model (allowed: auto, onnx, torch)")
+        return OnnxModel(Path(int8), input_names)
     try:
         import onnx  # noqa: F401  (the exporter needs it)
         import onnxruntime  # noqa: F401

@@ -52,7 +52,7 @@ def test_tfpp_onnx_matches_torch(one_torch_thread):
 def test_backend_names_are_checked(monkeypatch):
     assert resolve_backend("TORCH") == "torch"
     monkeypatch.setenv("WZBENCH_BACKEND", "tensorrt")
-    with pytest.raises(InputError, match="not one of auto, onnx, torch"):
+    with pytest.raises(InputError, match="not one of auto, onnx, onnx_int8, torch"):
         resolve_backend(None)
 
 

@@ -5,7 +5,8 @@ route-command masking -> lane snapping (the midpoint of a consistent predicted l
 a detected work zone) -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
 Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py,
-`backend=` / WZBENCH_BACKEND: auto | onnx | torch).
+`backend=` / WZBENCH_BACKEND: auto | onnx | onnx_int8 | torch; `onnx_int8` runs `<weights stem>_int8.onnx`
+beside the weights, made by `wzbench-train quantize`, agents/bfpp/quantize.py).
 """
 from __future__ import annotations
 
@@ -17,8 +18,9 @@ import torch
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
+from agents.bfpp.quantize import checked_int8
 from agents.bfpp.train import load_model, normalise
-from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
+from agents.onnx_backend import file_sha256, onnx_model, resolve_backend, weights_provenance
 from agents.control import BFPPController
 from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
                            SensorSpec, check_config_keys, gnss_to_xy, yaw_from_compass)
@@ -50,12 +52,12 @@ class BFPPAgent:
         """Before any route: no --agent-config keys (weights and backend come from WZBENCH_* variables), the
         weights file exists and the backend name is known."""
         check_config_keys(config, (), cls.__name__)
-        weights_file(cls.VARIANT)
-        resolve_backend(None)
+        checked_int8(weights_file(cls.VARIANT), None)
 
     @classmethod
     def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(cls.VARIANT)]
+        weights = weights_file(cls.VARIANT)
+        return [weights] + [p for p in [checked_int8(weights, None)] if p is not None]
 
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
@@ -68,12 +70,14 @@ class BFPPAgent:
         self.cfg = self.model.cfg
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
+        int8 = checked_int8(self.weights, backend)
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
-                               DECODED_OUTPUTS)
-        self.backend = "onnx" if self.onnx is not None else "torch"
+                               DECODED_OUTPUTS, int8=int8)
+        self.backend = "torch" if self.onnx is None else "onnx_int8" if int8 is not None else "onnx"
         # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
+        extra = {"int8": int8.name, "int8_sha256": file_sha256(int8)} if int8 is not None else {}
         self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds),
-                                             **({"decode_merge": dict(self.merge)} if self.merge else {}))
+                                             **({"decode_merge": dict(self.merge)} if self.merge else {}), **extra)
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping
@@ -92,8 +96,7 @@ class BFPPAgent:
     def setup(self, plan, config=None) -> None:
         self.tracker = RouteTracker(plan)
 
-    @torch.no_grad()
-    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+    def _inputs(self, bgra: np.ndarray, raster: np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
         rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
         lidar = None
         if self.cfg.use_lidar and raster is not None:
@@ -101,7 +104,16 @@ class BFPPAgent:
             if lidar.shape[-1] == 3:
                 lidar = lidar.permute(2, 0, 1)
             lidar = lidar[None]
-        image = normalise(rgb)[None]
+        return normalise(rgb)[None], lidar
+
+    def preprocess(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """The graph's inputs for one frame: the normalised image (1, 3, H, W) [and the LiDAR raster]."""
+        image, lidar = self._inputs(bgra, raster)
+        return (image.numpy(),) + ((lidar.numpy(),) if lidar is not None else ())
+
+    @torch.no_grad()
+    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+        image, lidar = self._inputs(bgra, raster)
         if self.onnx is not None and (lidar is not None or not self.cfg.use_lidar):  # the graph needs its inputs
             arrays = self.onnx(image.numpy(), *([lidar.numpy()] if lidar is not None else []))
             out = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}

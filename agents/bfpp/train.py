@@ -364,8 +364,11 @@ def main(argv: list[str] | None = None) -> int:
     from agents.bfpp.calibrate import add_calibrate_parser
 
     add_calibrate_parser(sub)
+    from agents.bfpp.quantize import add_quantize_parser
+
+    add_quantize_parser(sub)
     argv = list(argv if argv is not None else sys.argv[1:])
-    args = parser.parse_args(argv if argv[:1] in (["predict"], ["calibrate"]) else ["train", *argv])
+    args = parser.parse_args(argv if argv[:1] in (["predict"], ["calibrate"], ["quantize"]) else ["train", *argv])
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -376,21 +379,30 @@ def main(argv: list[str] | None = None) -> int:
 
 @torch.no_grad()
 def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: str | Path,
-                limit: int | None = None) -> int:
-    """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`."""
+                limit: int | None = None, backend: str = "torch") -> int:
+    """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`.
+
+    `backend` torch runs eager batches of 16; onnx / onnx_int8 run the closed-loop agent's graph frame by frame."""
     from wzbench.scenarios.layout_io import atomic_write_text
 
     from agents.bfpp.calibrate import merge_of, thresholds_of
+    from agents.bfpp.decode import DECODED_OUTPUTS
 
     model, ck = load_model(weights)
     thresholds, merge = thresholds_of(ck), merge_of(ck)
     ds = spread_dataset(data, split, limit, model.cfg)
+    graph = None if backend == "torch" else _agent_graph(Path(weights), model, backend)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    loader = DataLoader(ds, batch_size=16, collate_fn=collate)
+    loader = DataLoader(ds, batch_size=16 if graph is None else 1, collate_fn=collate)
     n = 0
     for batch in loader:
-        res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
+        image, raster = normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None
+        if graph is None:
+            res = model(image, raster)
+        else:
+            arrays = graph(image.numpy(), *([raster.numpy()] if raster is not None else []))
+            res = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}
         for b, name in enumerate(batch["name"]):
             ents = decode(res, b, obj_threshold=thresholds, merge=merge)
             doc = {"image_name": f"{name}.png",
@@ -401,6 +413,20 @@ def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: s
     return n
 
 
+def _agent_graph(weights: Path, model: BFPP, backend: str):
+    """The ONNX Runtime graph the closed-loop agent runs for `weights` under `backend` (onnx or onnx_int8)."""
+    from agents.bfpp.quantize import checked_int8
+    from agents.bfpp.decode import DECODED_OUTPUTS
+    from agents.onnx_backend import onnx_model
+
+    if backend not in ("onnx", "onnx_int8"):
+        raise InputError("--backend", backend, "allowed: torch, onnx, onnx_int8")
+    h, w = model.cfg.image_height, model.cfg.image_width
+    example = tuple(torch.zeros(1, 3, h, w) for _ in range(2 if model.cfg.use_lidar else 1))
+    return onnx_model(backend, weights, model, example, ("image", "lidar")[:len(example)], DECODED_OUTPUTS,
+                      int8=checked_int8(weights, backend))
+
+
 def add_predict_parser(subparsers) -> None:
     p = subparsers.add_parser("predict", help="write BF++ predictions in the paper's schema for openloop eval")
     p.add_argument("--weights", required=True)
@@ -408,8 +434,10 @@ def add_predict_parser(subparsers) -> None:
     p.add_argument("--split", default=None, help="train / val / ood (default: all frames)")
     p.add_argument("--out", required=True)
     p.add_argument("--limit", type=int, default=None, help="an evenly spread subset of N frames")
-    p.set_defaults(func=lambda a: print(f"wrote {predict_dir(a.weights, a.data, a.split, a.out, a.limit)} "
-                                        f"predictions to {a.out}") or 0)
+    p.add_argument("--backend", default="torch", choices=("torch", "onnx", "onnx_int8"),
+                   help="eager torch (default) or the closed-loop agent's ONNX Runtime graph, fp32 or int8")
+    p.set_defaults(func=lambda a: print(f"wrote {predict_dir(a.weights, a.data, a.split, a.out, a.limit, a.backend)}"
+                                        f" predictions to {a.out}") or 0)
 
 
 if __name__ == "__main__":

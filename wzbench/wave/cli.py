@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
@@ -55,6 +56,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     _add_frame_args(g)
     g.add_argument("--limit", type=int, default=None, help="stop after N frames (round-robin over sequences)")
     g.add_argument("--replays", type=int, default=3, help="replays (conditions) per trajectory option (default 3)")
+    g.add_argument("--splits", default="all", help="only these splits' layouts: comma list of train, val, ood or all "
+                                                   "(default all; frames are the same as in a run of every split)")
     g.set_defaults(func=cmd_generate)
     d = sub.add_parser("dagger", help="frames from an agent's own closed-loop states (DAgger-style aggregation)",
                        description="An agent drives the dataset's layouts closed loop; its poses are rendered and "
@@ -107,7 +110,9 @@ def cmd_export_kitti(args) -> int:
 def cmd_generate(args) -> int:
     from wzbench.wave.generate import WorkerDied, generate
 
-    cfg = _gen_config(args, args.replays)
+    from wzbench.wave.generate import SPLITS
+
+    cfg = replace(_gen_config(args, args.replays), splits=_list_arg(args.splits, SPLITS, "--splits"))
     try:
         m = generate(cfg, args.out, limit=args.limit, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:

@@ -38,6 +38,7 @@ ID_TOWNS = ("town01", "town10")
 OOD_TOWNS = ("town02", "town03", "town04", "town05")
 VAL_EVERY = 10
 MAX_ATTEMPTS = 30
+SPLITS = ("train", "val", "ood")
 WORKER_RESTARTS = 3  # fresh pools after a worker process dies
 
 
@@ -81,6 +82,8 @@ class GenConfig:
     height: int = 108
     frame_dt: float = 0.4
     sensors: bool = True  # camera + LiDAR through wzbench.sensors; False = annotations only (analytic occlusion)
+    splits: tuple[str, ...] = SPLITS  # only these splits' layouts are planned (their frames are the same as in a
+    # run of every split: sequences are seeded by town, layout, option and replay)
 
 
 def split_of(town: str, k: int) -> str:
@@ -126,7 +129,7 @@ def build_plan(cfg: GenConfig, progress: bool = False) -> list[Sequence]:
     from wzbench.wave.replay import replay_poses
 
     seqs: list[Sequence] = []
-    jobs = [(t, k) for k in range(cfg.layouts_per_town) for t in cfg.towns]
+    jobs = [(t, k) for k in range(cfg.layouts_per_town) for t in cfg.towns if split_of(t, k) in cfg.splits]
     it = jobs
     if progress:
         from tqdm import tqdm
