@@ -17,7 +17,6 @@ Runtime path; after = --after).
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import os
 import pickle
@@ -25,13 +24,16 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 for _k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_k, "1")
 
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from agents.bfpp.agent import BFPPCameraAgent, BFPPCameraLidarAgent  # noqa: E402
@@ -39,6 +41,29 @@ from agents.bfpp.model import BFPP, lidar_parameter_count, make_config, paramete
 
 AGENTS = {"bfpp_cam": BFPPCameraAgent, "bfpp_lidar": BFPPCameraLidarAgent}
 CAPTURE_ENV = "BENCH_BFPP_CAPTURE"  # where the recording agent leaves its observations
+
+
+def _copied(value):
+    """A copy of an observation that pickles: arrays copied (read-only again on replay), mappings as dicts."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, Mapping):
+        return {k: _copied(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return tuple(_copied(v) for v in value)
+    return value
+
+
+def _sealed(value):
+    """The replayed observation in the harness's types: read-only arrays, read-only mappings."""
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+        return value
+    if isinstance(value, dict):
+        return MappingProxyType({k: _sealed(v) for k, v in value.items()})
+    if isinstance(value, tuple):
+        return tuple(_sealed(v) for v in value)
+    return value
 
 
 class _Recorder:
@@ -59,7 +84,7 @@ class _Recorder:
         self.inner.setup(plan, config)
 
     def run_step(self, obs, timestamp):
-        self.frames.append((copy.deepcopy(obs), timestamp))  # the harness may reuse its buffers
+        self.frames.append((_copied(obs), timestamp))  # the harness may reuse its buffers
         return self.inner.run_step(obs, timestamp)
 
     def destroy(self):
@@ -85,6 +110,9 @@ def capture(agent: str, routes: str, tmp: Path) -> tuple[list, float]:
     run_benchmark(RunOptions(agent=f"{Path(__file__).resolve()}:{recorder}", route_ids=routes, out=str(tmp / "run"),
                              workers=0, progress=False))
     recs = json.loads((tmp / "run" / "results.json").read_text())["_checkpoint"]["records"]
+    bad = [f"{r['route_id']}: {r['status']} {r.get('fault', '')}" for r in recs if "crashed" in r["status"]]
+    if bad:
+        raise SystemExit("bench_bfpp: the capture run failed: " + "; ".join(bad))
     n = sum(r["timing"]["decisions"] for r in recs)
     sensor_ms = sum(r["timing"]["sensor_ms"] * r["timing"]["decisions"] for r in recs) / max(n, 1)
     runs = [pickle.loads(p.read_bytes()) for p in sorted(tmp.glob("*.pkl"))]
@@ -102,6 +130,7 @@ def decision_ms(agent: str, routes: str, before: str, after: str) -> tuple[float
         for a in paths.values():
             a.setup(plan, {})
         for obs, t in frames:
+            obs = _sealed(obs)
             for name, a in paths.items():
                 t0 = time.perf_counter()
                 a.run_step(obs, t)

@@ -151,8 +151,11 @@ def add_quantize_parser(subparsers) -> None:
     p.add_argument("--limit", type=int, default=256, help="calibration frames, evenly spread (default 256)")
 
     def run(a) -> int:
+        import logging
+
         if a.limit < 1:
             raise InputError("--limit", str(a.limit), "must be >= 1")
+        logging.getLogger().setLevel(logging.ERROR)  # the quantizer's advice on pre-processing, per call
         meta = quantize(a.weights, a.data, a.out, a.limit)
         print(f"wrote {a.out}: " + json.dumps(meta))
         return 0
