@@ -6,7 +6,8 @@
    load). A decision = sensors (the runner's mean ms per decision on those routes; the same for every path) +
    run_step (preprocessing, model, decoding, controller). Medians over decisions.
 2. Model only, with `--models`: parameters and ms per frame of eager torch (tiny and full configs) and ONNX
-   Runtime fp32 / int8 (tiny), on random inputs (median of --repeats runs).
+   Runtime (tiny), on random inputs (median of --repeats runs); then the shipped BF++-Camera graph on ONNX
+   Runtime, fp32 / int8 / fp32 on batches of four, taking turns (20 x --repeats rounds).
 
     .venv/bin/python benchmarks/bench_bfpp.py [--routes 0,100] [--before onnx] [--after onnx_int8]
                                               [--agent bfpp_cam] [--models] [--repeats 5]
@@ -197,6 +198,37 @@ def model_latencies(repeats: int) -> None:
           f"tiny_lidar_192x108_onnx_ms={res['tiny_lidar_192x108_onnx']:.1f}")
 
 
+def graph_latencies(repeats: int) -> None:
+    """The shipped BF++-Camera graphs on ONNX Runtime, taking turns (same load): fp32 and int8 one frame at a
+    time, and fp32 on a batch of four frames (per frame): what lock-step batched decisions could gain."""
+    from agents.bfpp.agent import DEFAULT_WEIGHTS
+    from agents.bfpp.decode import DECODED_OUTPUTS as OUTPUTS
+    from agents.bfpp.quantize import int8_file
+    from agents.bfpp.train import load_model
+    from agents.onnx_backend import OnnxModel, OutputTuple, export
+
+    weights = DEFAULT_WEIGHTS["camera"]
+    model, _ = load_model(weights)
+    h, w = model.cfg.image_height, model.cfg.image_width
+    rng = np.random.default_rng(0)
+    one, four = (rng.standard_normal((b, 3, h, w)).astype(np.float32) for b in (1, 4))
+    with tempfile.TemporaryDirectory() as tmp:
+        graphs = {"fp32": (OnnxModel(export(OutputTuple(model, OUTPUTS), (torch.zeros(1, 3, h, w),), ["image"],
+                                            OUTPUTS, Path(tmp) / "b1.onnx"), ["image"]), one, 1),
+                  "fp32_b4": (OnnxModel(export(OutputTuple(model, OUTPUTS), (torch.zeros(4, 3, h, w),), ["image"],
+                                               OUTPUTS, Path(tmp) / "b4.onnx"), ["image"]), four, 4),
+                  "int8": (OnnxModel(int8_file(weights), ["image"]), one, 1)}
+        times: dict[str, list[float]] = {k: [] for k in graphs}
+        for _ in range(max(repeats, 1) * 20):
+            for k, (run, x, b) in graphs.items():
+                t = time.perf_counter()
+                run(x)
+                times[k].append((time.perf_counter() - t) * 1000 / b)
+    med = {k: statistics.median(v[5:] or v) for k, v in times.items()}
+    print(f"graph_fp32_ms={med['fp32']:.2f} graph_int8_ms={med['int8']:.2f} "
+          f"graph_fp32_b4_per_frame_ms={med['fp32_b4']:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agent", default="bfpp_cam", choices=sorted(AGENTS))
@@ -209,6 +241,7 @@ def main() -> None:
     torch.set_num_threads(1)
     if args.models:
         model_latencies(args.repeats)
+        graph_latencies(args.repeats)
     sensor, before, after, n = decision_ms(args.agent, args.routes, args.before, args.after)
     print(f"{args.agent} routes {args.routes}: {n} decisions, sensors {sensor:.2f} ms per decision (runner), "
           f"run_step median {args.before} {before:.2f} ms, {args.after} {after:.2f} ms")
