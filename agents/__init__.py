@@ -1,1 +1,1 @@
-"""Agents that plug into wzbench through `wzbench.agent` (resolved by name through its registry)."""
+"""Agents that plug into wzbench through `wzbench.api` (resolved by name through wzbench.api.registry)."""

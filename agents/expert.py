@@ -3,8 +3,9 @@ profile that respects the posted work-zone speed and the path's curvature, and a
 from __future__ import annotations
 
 from agents.control import PathFollower, follow_speed, lead_on_path, speed_control, speed_profile
-from wzbench.agent import (GROUND_TRUTH, MAP, SPEEDOMETER, BaseAgent, SensorSpec, posted_speed_limits,
-                           route_option)
+from wzbench.api.contract import BaseAgent
+from wzbench.api.map_track import posted_speed_limits, route_option
+from wzbench.api.sensors import GROUND_TRUTH, MAP, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 
 

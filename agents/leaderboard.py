@@ -12,7 +12,7 @@ VehicleControl, Transform, ..., a real ``carla.Map``), else a stand-in with the 
 
 The adapter builds the agent as Leaderboard 2.0 does (``Cls(host, port, debug)`` then ``setup(conf)``; a 1.0
 ``__init__(path_to_conf_file)`` is detected), hands wzbench its ``sensors()`` dicts unchanged (validated by
-wzbench.agent.validate_sensors with the leaderboard's rules, as for native agents), gives it the route with
+wzbench.api.sensors.validate_sensors with the leaderboard's rules, as for native agents), gives it the route with
 ``set_global_plan(gps_plan, world_plan)`` and calls ``run_step(input_data, timestamp)`` with ``{id: (frame,
 data)}`` at 20 Hz. On the MAP track it also asks for the privileged ground truth (id ``wzbench_world``, never
 shown to the agent), which feeds ``CarlaDataProvider``. The returned control (anything with throttle, steer,
@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.navigation.local_planner import RoadOption
-from wzbench.agent import GROUND_TRUTH, MAP, SENSORS, SensorSpec
+from wzbench.api.sensors import GROUND_TRUTH, MAP, SENSORS, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
 from wzbench.lbcompat import install, load_agent_module
@@ -77,7 +77,7 @@ def track_name(track) -> str:
 
 
 def translate_sensors(lb_sensors) -> list:
-    """The agent's sensor dicts, each copied (wzbench.agent.validate_sensors applies the leaderboard rules)."""
+    """The agent's sensor dicts, each copied (wzbench.api.sensors.validate_sensors applies the leaderboard rules)."""
     return [dict(s) if isinstance(s, dict) else s for s in (lb_sensors or [])]
 
 

@@ -33,8 +33,9 @@ from scipy.interpolate import CubicSpline
 
 from agents.control import BFPPController
 from agents.tfpp.bev import lidar_to_vehicle
-from wzbench.agent import (GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec, check_config_keys, gnss_to_xy,
-                           world_to_ego, yaw_from_compass)
+from wzbench.api.config import check_config_keys
+from wzbench.api.frames import gnss_to_xy, world_to_ego, yaw_from_compass
+from wzbench.api.sensors import GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
 from wzbench.geometry import cumulative_length, resample

@@ -33,7 +33,7 @@ FILES = {"leaderboard_3cam": str(ROOT / "benchmarks" / "lb_three_cam_agent.py")}
 
 def describe(agent_name: str) -> tuple[int, str | None]:
     """(parameters of the agent's learned model, 0 for rule-based and privileged agents; its inference backend)."""
-    from wzbench.agent import resolve_agent
+    from wzbench.api.registry import resolve_agent
 
     agent = resolve_agent(FILES.get(agent_name, agent_name)).load_class()()
     model = getattr(agent, "model", None)

@@ -26,7 +26,9 @@ sys.path.insert(0, str(ROOT))
 
 from agents.expert import ExpertAgent  # noqa: E402
 from wzbench import sim  # noqa: E402
-from wzbench.agent import make_route_plan, validate_sensors  # noqa: E402
+from wzbench.api.route_plan import make_route_plan  # noqa: E402
+from wzbench.api.sensors import validate_sensors  # noqa: E402
+from wzbench.clock import DT  # noqa: E402
 from wzbench.runner import criteria as C  # noqa: E402
 from wzbench.runner.episode import TrajectoryHash  # noqa: E402
 from wzbench.runner.observe import Observer, sealed  # noqa: E402
@@ -36,7 +38,6 @@ from wzbench.scenarios.layout_io import layout_path, layouts_dir_of, load_layout
 from wzbench.scenarios.routes_xml import load_routes  # noqa: E402
 
 ROUTES = ROOT / "scenarios" / "workzoneplan228.xml"
-DT = 0.05
 
 
 def measure_route(entry, repeats: int) -> tuple[list[float], list[float], list[float]]:

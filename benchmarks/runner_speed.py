@@ -12,9 +12,12 @@ import time
 from pathlib import Path
 
 from wzbench import sim
-from wzbench.agent import make_route_plan, resolve_agent, validate_sensors
+from wzbench.api.registry import resolve_agent
+from wzbench.api.route_plan import make_route_plan
+from wzbench.api.sensors import validate_sensors
 from wzbench.runner import criteria as C
-from wzbench.runner.episode import DT, run_route
+from wzbench.clock import DT
+from wzbench.runner.episode import run_route
 from wzbench.runner.observe import Observer
 from wzbench.runner.route import LaneIndex, RouteGeometry
 from wzbench.runner.run import RunOptions, build_schedule

@@ -1,7 +1,7 @@
 """Scripted agents for the `wave dagger` tests: holds its heading at 6 m/s, so it leaves any shifted option."""
 from __future__ import annotations
 
-from wzbench.agent import BaseAgent
+from wzbench.api import BaseAgent
 from wzbench.control import Control
 
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from wzbench import agent as A
+from wzbench import api as A
 from wzbench.errors import InputError
 from wzbench.scenarios.model import COMMANDS
 

@@ -15,7 +15,7 @@ from scipy.signal import savgol_filter
 
 from wzbench.runner.b2d import MIN_SPEED_TEXT, B2DRecorder
 from wzbench.runner.results import summary_path
-from wzbench.runner.scoring import make_record
+from wzbench.runner.records import RouteRecord
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = {"acceleration", "angular_velocity", "forward_vector", "right_vector", "location", "rotation", "speed",
@@ -110,8 +110,8 @@ def test_min_speed_checkpoints_against_the_traffic():
 def test_min_speed_events_leave_score_and_status_alone():
     base = dict(route_id=0, repetition=0, scenario_name="WorkZone_0", weather_id="clear_day", town="town01",
                 rc=100.0, outside_pct=0.0, target_reached=True, failure=None, route_length=500.0, duration_game=40.0,
-                duration_system=1.0, extras={})
-    a = make_record(infractions={}, **base)
-    b = make_record(infractions={"min_speed_infractions": [MIN_SPEED_TEXT.format(42.0)]}, **base)
+                duration_system=1.0)
+    a = RouteRecord(infractions={}, **base).to_b2d()
+    b = RouteRecord(infractions={"min_speed_infractions": [MIN_SPEED_TEXT.format(42.0)]}, **base).to_b2d()
     assert a["scores"] == b["scores"] and a["status"] == b["status"] == "Perfect"
     assert b["num_infractions"] == 1  # counted, as Bench2Drive counts it

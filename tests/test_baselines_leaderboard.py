@@ -14,7 +14,7 @@ import pytest
 from agents.leaderboard import (EXAMPLE, LeaderboardAdapter, global_plans, install_shims, load_leaderboard_agent,
                                 make_adapter, to_control, translate_sensors)
 from agents.navigation.local_planner import RoadOption
-from wzbench.agent import SensorError, make_route_plan, validate_sensors
+from wzbench.api import SensorError, make_route_plan, validate_sensors
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -95,7 +95,7 @@ def test_example_agent_through_the_adapter_without_the_runner():
                                        "sensor.other.gnss", "sensor.speedometer"}
     wps = np.column_stack([np.arange(0, 120.0), np.zeros(120)])
     adapter.setup(make_route_plan(wps, [[0, "LANEFOLLOW"]]), {})
-    from wzbench.agent import Observation, compass_from_yaw, xy_to_gnss
+    from wzbench.api import Observation, compass_from_yaw, xy_to_gnss
 
     obs = Observation(0, 0.0, {
         "rgb": (0, np.zeros((144, 256, 4), np.uint8)), "lidar": (0, np.zeros((10, 4), np.float32)),

@@ -126,7 +126,7 @@ def test_tfpp_controller_steers_towards_the_path_and_tracks_the_expected_speed()
 
 def test_tfpp_controller_follows_a_true_path_in_the_simulator():
     import wzbench.sim as sim
-    from wzbench.agent import route_option, world_to_ego
+    from wzbench.api import route_option, world_to_ego
     from wzbench.control import Control
     from wzbench.geometry import cumulative_length
     from wzbench.scenarios.layout_io import load_layout

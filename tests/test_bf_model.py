@@ -87,7 +87,7 @@ def test_decode_gives_schema_curves_and_at_least_one_trajectory(variant):
 
 
 def test_registry_has_the_bf_agents():
-    from wzbench.agent import REGISTRY
+    from wzbench.api import REGISTRY
 
     assert REGISTRY["bf_distinct"][0] == "agents.bf.agent:BFDistinctAgent"
     assert REGISTRY["bf_integrated"][0] == "agents.bf.agent:BFIntegratedAgent"

@@ -14,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from wzbench.agent import SensorError, SensorSpec, resolve_agent, validate_sensors
+from wzbench.api import SensorError, SensorSpec, resolve_agent, validate_sensors
 from wzbench.sensors.radar import Radar
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,7 +58,7 @@ class MapAgent(AutonomousAgent):
 '''.replace("import carla\n", "import math\nimport carla\n", 1)
 
 NATIVE_BAD = '''
-from wzbench.agent import BaseAgent, SensorSpec
+from wzbench.api import BaseAgent, SensorSpec
 
 class NoWidth(BaseAgent):
     def sensors(self):

@@ -40,7 +40,7 @@ def test_results_record_provenance(tmp_path):
 
 
 def test_bfpp_provenance_names_its_weights():
-    from wzbench.agent import resolve_agent
+    from wzbench.api import resolve_agent
 
     spec = resolve_agent("bfpp_cam")
     prov = run_provenance(ROUTES, spec.weights_files({}))

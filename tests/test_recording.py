@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wzbench.agent import CAMERA, SensorSpec, make_route_plan
+from wzbench.api import CAMERA, SensorSpec, make_route_plan
 from wzbench.runner.recording import Recorder
 from wzbench.runner.run import RunOptions, run_benchmark
 from wzbench.scenarios.layout_io import load_layout
@@ -111,7 +111,7 @@ def bfpp():
 
 
 def test_bfpp_debug_overlay_reports_both_options_with_confidences(bfpp):
-    from wzbench.agent import xy_to_gnss, compass_from_yaw
+    from wzbench.api import compass_from_yaw, xy_to_gnss
 
     layout = load_layout(LAYOUTS / "town01_open_lane_straight_02.json")
     bfpp.setup(make_route_plan(layout.route.waypoints, layout.route.commands), {})

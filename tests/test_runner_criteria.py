@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wzbench.runner import criteria as C
+from wzbench.runner.status import Failure
 from wzbench.runner.route import ClosedArea, LaneIndex, RouteGeometry
 from wzbench.runner.scoring import INFRACTION_KEYS
 
@@ -209,7 +210,7 @@ def test_evaluator_completion_wins_over_a_deviation_on_the_same_tick():
 def test_evaluator_failure_order_and_infraction_lists():
     ev = C.Evaluator(straight_route(), AllInside(), tick_cap=1)
     assert ev.step(1, 0.05, 0.0, 40.0, 0.0, 0.0, [])  # deviated and tick cap on one tick
-    assert ev.failure == C.DEVIATED
+    assert ev.failure == Failure.DEVIATED
     inf = ev.infractions()
     assert tuple(inf) == INFRACTION_KEYS
     assert inf["route_dev"] and not inf["route_timeout"] and not inf["vehicle_blocked"]
@@ -218,7 +219,7 @@ def test_evaluator_failure_order_and_infraction_lists():
 def test_evaluator_tick_runtime():
     ev = C.Evaluator(straight_route(), AllInside(), tick_cap=3)
     results = [ev.step(k, k * 0.05, 0.2, 0.0, 0.0, 1.0, []) for k in (1, 2, 3)]
-    assert results == [False, False, True] and ev.failure == C.TICK_RUNTIME
+    assert results == [False, False, True] and ev.failure == Failure.TICK_RUNTIME
 
 
 @settings(max_examples=40, deadline=None)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from agents.expert import ExpertAgent
-from wzbench.agent import provenance_of
+from wzbench.api import provenance_of
 from wzbench.runner.results import CSV_COLUMNS, summary_path, without_wall_clock
 from wzbench.runner.run import RunOptions, derive_seed, run_benchmark
 
@@ -190,7 +190,7 @@ def test_provenance_of_takes_json_objects_only():
 @pytest.mark.parametrize("name", ["bfpp_cam", "tfpp_style", "bf_distinct"])
 def test_learned_agents_report_their_shipped_weights(name):
     from agents.onnx_backend import file_sha256
-    from wzbench.agent import resolve_agent
+    from wzbench.api import resolve_agent
 
     agent = resolve_agent(name).load_class()(backend="torch")
     prov = provenance_of(agent)

@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 
 from agents.expert import ExpertAgent
-from wzbench.agent import CAMERA, GROUND_TRUTH, SensorSpec, resolve_agent
+from wzbench.api import CAMERA, GROUND_TRUTH, SensorSpec, resolve_agent
 from wzbench.control import Control
-from wzbench.runner import criteria as C
-from wzbench.runner.episode import PHASE_AGENT, PHASE_SETUP, PHASE_SIM
+from wzbench.runner.status import Failure
+from wzbench.runner.session import PHASE_AGENT, PHASE_SETUP, PHASE_SIM
 from wzbench.runner.executor import LocalPoolExecutor, Watchdog, _phase_reason
 from wzbench.runner.run import RunOptions, build_schedule, run_benchmark
 from wzbench.scenarios.routes_xml import load_routes
@@ -225,9 +225,9 @@ def test_harness_fault_is_rerun_twice_then_reported_as_crashed(tmp_path):
 
 
 def test_watchdog_blames_by_phase():
-    assert _phase_reason(PHASE_SETUP) == C.AGENT_SETUP
-    assert _phase_reason(PHASE_AGENT) == C.AGENT_CRASHED
-    assert _phase_reason(PHASE_SIM) == C.SIM_CRASHED
+    assert _phase_reason(PHASE_SETUP) == Failure.AGENT_SETUP
+    assert _phase_reason(PHASE_AGENT) == Failure.AGENT_CRASHED
+    assert _phase_reason(PHASE_SIM) == Failure.SIM_CRASHED
     assert math.isfinite(Watchdog().grace)
 
 

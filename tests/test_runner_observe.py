@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from wzbench import sim
-from wzbench.agent import (CAMERA, GNSS, GROUND_TRUTH, IMU, SPEEDOMETER, SensorError, SensorSpec, compass_from_yaw,
-                           gnss_to_xy, validate_sensors)
+from wzbench.api import (CAMERA, GNSS, GROUND_TRUTH, IMU, SPEEDOMETER, SensorError, SensorSpec, compass_from_yaw,
+                         gnss_to_xy, validate_sensors)
 from wzbench.control import Control
 from wzbench.runner.observe import Observer
 from wzbench.scenarios.layout_io import load_layout
@@ -74,7 +74,7 @@ class HalfRate:
 
 
 def test_lower_decision_rate_holds_the_control_between_calls():
-    from wzbench.agent import AgentSpec
+    from wzbench.api import AgentSpec
     from wzbench.runner.episode import RouteTask, run_route
 
     task = RouteTask(route_id=1, repetition=0, seed=0, layout_path=str(LAYOUT), scenario_name="WorkZone_0",
@@ -110,7 +110,7 @@ class CameraLidar:
 
 
 def test_camera_and_lidar_reach_the_agent_through_the_renderer():
-    from wzbench.agent import AgentSpec
+    from wzbench.api import AgentSpec
     from wzbench.runner.episode import RouteTask, run_route
 
     task = RouteTask(route_id=1, repetition=0, seed=0, layout_path=str(LAYOUT), scenario_name="WorkZone_0",

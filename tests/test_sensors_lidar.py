@@ -16,7 +16,7 @@ try:
 except RendererUnavailable as exc:  # pragma: no cover
     pytest.skip(str(exc), allow_module_level=True)
 
-from wzbench.agent import CAMERA, IMU, LIDAR, SPEEDOMETER, GNSS, SensorSpec  # noqa: E402
+from wzbench.api import CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SensorSpec  # noqa: E402
 from wzbench.sensors.lidar import PRESETS, Lidar, LidarConfig, lidar_raster  # noqa: E402
 from wzbench.sensors.scene import GPUScene, Scene  # noqa: E402
 from wzbench.sensors.weather import DATASET_CONDITIONS, dataset_weather  # noqa: E402

@@ -21,7 +21,7 @@ from agents.bfpp.agent import BFPPAgent
 from agents.onnx_backend import weights_provenance
 from agents.bfpp.train import normalise
 from agents.control import BFPPController
-from wzbench.agent import check_config_keys
+from wzbench.api.config import check_config_keys
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"

@@ -20,8 +20,10 @@ from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offse
 from agents.bfpp.train import load_model, normalise
 from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
 from agents.control import BFPPController
-from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
-                           SensorSpec, check_config_keys, gnss_to_xy, yaw_from_compass)
+from wzbench.api.config import check_config_keys
+from wzbench.api.frames import gnss_to_xy, yaw_from_compass
+from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
+from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
 
@@ -71,7 +73,7 @@ class BFPPAgent:
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
                                DECODED_OUTPUTS)
         self.backend = "onnx" if self.onnx is not None else "torch"
-        # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
+        # recorded in each route's record (wzbench.api.contract.provenance_of): which weights drove it
         self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds),
                                              **({"decode_merge": dict(self.merge)} if self.merge else {}))
         self.controller = BFPPController()

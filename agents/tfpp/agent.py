@@ -23,8 +23,10 @@ from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController
 from agents.tfpp.data import command_index
 from agents.tfpp.train import load_model
-from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, COMMAND_NAMES, RouteTracker, SensorSpec,
-                           check_config_keys, gnss_to_xy, yaw_from_compass)
+from wzbench.api.config import check_config_keys
+from wzbench.api.frames import gnss_to_xy, yaw_from_compass
+from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
+from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
 
@@ -86,7 +88,7 @@ class TFPPAgent:
 
     @property
     def provenance(self) -> dict:
-        """Recorded in each route's record (wzbench.agent.provenance_of): which weights drove it."""
+        """Recorded in each route's record (wzbench.api.contract.provenance_of): which weights drove it."""
         return weights_provenance(self.weights, "onnx" if self.onnx is not None else "torch")
 
     def _build_backend(self) -> None:

@@ -14,9 +14,9 @@ import fnmatch
 import math
 from types import SimpleNamespace
 
+from wzbench.clock import DT
 from wzbench.scenarios.model import DEVICE_BLUEPRINTS
 
-DT = 0.05
 HERO_BLUEPRINT = "vehicle.lincoln.mkz_2020"
 TRAFFIC_BLUEPRINT = "vehicle.tesla.model3"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from wzbench.runner.route import RouteGeometry
+from wzbench.runner.status import Failure
 
 COMPLETION_WINDOW = 3  # route points looked at per tick
 COMPLETION_PCT = 99.0
@@ -27,15 +28,6 @@ COLLISION_SAME_ID_TIME = 5.0  # s
 COLLISION_MIN_DISTANCE = 5.0  # m
 DEFAULT_TICK_CAP = 4000  # 200 s at 20 Hz (Bench2Drive)
 
-# failure reasons ("Failed - <reason>")
-DEVIATED = "Agent deviated from the route"
-BLOCKED = "Agent got blocked"
-TIMED_OUT = "Agent timed out"
-TICK_RUNTIME = "TickRuntime"
-AGENT_CRASHED = "Agent crashed"
-AGENT_SETUP = "Agent couldn't be set up"
-SENSORS_INVALID = "Agent's sensors were invalid"
-SIM_CRASHED = "Simulation crashed"
 
 COLLISION_KEYS = {"static": "collisions_layout", "vehicle": "collisions_vehicle", "pedestrian": "collisions_pedestrian"}
 
@@ -242,7 +234,7 @@ class Evaluator:
         self.blocked = AgentBlocked()
         self.timeout = RouteTimeout(route)
         self.tick_cap = TickCap(tick_cap)
-        self.failure: str | None = None  # reason, once the route ended without reaching its target
+        self.failure: Failure | None = None  # reason, once the route ended without reaching its target
         self.done = False
         self._last_xy: tuple[float, float] | None = None
         self.moved = 0.0  # metres the ego moved during the last tick
@@ -261,19 +253,19 @@ class Evaluator:
         index = self.completion.index
         ended = []
         if self.deviation.update(x, y, index, moved):
-            ended.append(DEVIATED)
+            ended.append(Failure.DEVIATED)
         if self.blocked.update(time, speed, x, y):
-            ended.append(BLOCKED)
+            ended.append(Failure.BLOCKED)
         if self.timeout.update(time, index):
-            ended.append(TIMED_OUT)
+            ended.append(Failure.TIMED_OUT)
         if self.tick_cap.update(tick):
-            ended.append(TICK_RUNTIME)
+            ended.append(Failure.TICK_RUNTIME)
         if ended:
             self.failure = ended[0]
             self.done = True
         return self.done
 
-    def abort(self, reason: str) -> None:
+    def abort(self, reason: Failure) -> None:
         """End the route from outside the criteria (agent crash, simulation crash)."""
         self.failure = reason
         self.done = True

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait as mp_wait
 from typing import Callable
 
-from wzbench.runner import criteria as C
-from wzbench.runner.episode import (PHASE_AGENT, PHASE_IDLE, PHASE_SETUP, Heartbeat, RouteTask, fault_record,
-                                    run_route)
+from wzbench.runner.episode import RouteTask, fault_record, run_route
+from wzbench.runner.session import PHASE_AGENT, PHASE_IDLE, PHASE_SETUP, Heartbeat
+from wzbench.runner.status import Failure
 
 OnDone = Callable[[RouteTask, dict, dict], "RouteTask | None"]
 THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")  # LP_NUM_THREADS: sensors.gl
@@ -58,7 +58,7 @@ def _safe_run(task: RouteTask, hb: Heartbeat) -> tuple[dict, dict]:
     try:
         return run_route(task, hb)
     except Exception as exc:  # the harness itself failed: never lose the route (Ctrl-C still stops the run)
-        return fault_record(task, C.SIM_CRASHED, f"{type(exc).__name__}: {exc}"[:500]), {}
+        return fault_record(task, Failure.SIM_CRASHED, f"{type(exc).__name__}: {exc}"[:500]), {}
 
 
 class InProcessExecutor:
@@ -143,12 +143,12 @@ class _Worker:
             self.kill()
 
 
-def _phase_reason(phase: float) -> str:
+def _phase_reason(phase: float) -> Failure:
     if phase == PHASE_SETUP:
-        return C.AGENT_SETUP
+        return Failure.AGENT_SETUP
     if phase == PHASE_AGENT:
-        return C.AGENT_CRASHED
-    return C.SIM_CRASHED
+        return Failure.AGENT_CRASHED
+    return Failure.SIM_CRASHED
 
 
 class LocalPoolExecutor:
@@ -263,13 +263,13 @@ class RayExecutor:
                     try:
                         result = ray.get(ref)
                     except Exception as exc:  # worker lost, task error: a harness fault
-                        result = (fault_record(task, C.SIM_CRASHED, f"ray: {type(exc).__name__}: {exc}"[:500]), {})
+                        result = (fault_record(task, Failure.SIM_CRASHED, f"ray: {type(exc).__name__}: {exc}"[:500]), {})
                     finished.append((task, result))
                 for ref, (task, t0) in list(inflight.items()):
                     if now - t0 > self.watchdog.route_wall:
                         ray.cancel(ref, force=True)
                         inflight.pop(ref)
-                        finished.append((task, (fault_record(task, C.SIM_CRASHED,
+                        finished.append((task, (fault_record(task, Failure.SIM_CRASHED,
                                                              f"watchdog: route ran longer than {now - t0:.0f} s",
                                                              duration_system=now - t0), {})))
                 for task, result in finished:

@@ -7,7 +7,7 @@ OpenDriveMapReader), as ``{"opendrive": <the layout's OpenDRIVE text>}`` (wzbenc
 """
 from __future__ import annotations
 
-from wzbench.agent import OPENDRIVE_MAP, RADAR, SensorSpec
+from wzbench.api.sensors import OPENDRIVE_MAP, RADAR, SensorSpec
 
 
 class ExtraSensors:

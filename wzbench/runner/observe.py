@@ -12,8 +12,9 @@ from types import MappingProxyType
 
 import numpy as np
 
-from wzbench.agent import (CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, SPEEDOMETER, Observation, SensorError, SensorSpec,
-                           compass_from_yaw, xy_to_gnss)
+from wzbench.api.frames import compass_from_yaw, xy_to_gnss
+from wzbench.api.observation import Observation
+from wzbench.api.sensors import CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, SPEEDOMETER, SensorError, SensorSpec
 from wzbench.geometry import wrap_angle
 from wzbench.privileged import GroundTruthSource
 

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from wzbench import PROTOCOL, SEED_NAMESPACE, pins
-from wzbench.agent import AgentSpec, resolve_agent
+from wzbench.api.config import parse_agent_config
+from wzbench.api.registry import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
 from wzbench.runner import scoring as S
@@ -77,25 +78,6 @@ def _check_options(o: RunOptions) -> None:
             raise InputError("--executor", "ray", "Ray is not installed (pip install 'wzbench[ray]')") from None
 
 
-def _agent_config(text: str | None) -> dict:
-    """--agent-config: a JSON object inline (text starting with '{' or '[') or the path of a file holding one."""
-    if text is None:
-        return {}
-    inline = text.lstrip()[:1] in ("{", "[")
-    source = "--agent-config" if inline else text
-    if not text.strip():
-        raise InputError("--agent-config", "''", "empty (a JSON object, or the path of a file holding one)")
-    try:
-        data = json.loads(text if inline else Path(text).read_text())
-    except OSError as exc:
-        raise InputError(text, "<file>", f"cannot read agent config ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
-    if not isinstance(data, dict):
-        raise InputError(source, "<root>", "the agent config must be a JSON object")
-    return data
-
-
 def _layout_meta(path: Path, routes_file: str, route_id: int) -> dict:
     try:
         data = json.loads(path.read_text())
@@ -115,7 +97,7 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
 
     entries = load_routes(o.routes, o.route_ids)
     layouts_dir = layouts_dir_of(o.routes)
-    config = agent.config(_agent_config(o.agent_config))
+    config = agent.config(parse_agent_config(o.agent_config))
     agent.check_config(config)
     meta_cache: dict[str, dict] = {}
     tasks, schedule = [], []

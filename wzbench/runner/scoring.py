@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
+from wzbench.runner.status import RouteStatus
+
 ROUND_SCORE = 6
 ROUND_META = 3
 
@@ -62,8 +64,6 @@ _VALUE_KEYS = ("collisions_pedestrian", "collisions_vehicle", "collisions_layout
                "yield_emergency_vehicle_infractions", "scenario_timeouts", "min_speed_infractions")
 ENTRY_STATUSES = ("Started", "Finished", "Crashed", "Rejected", "Invalid")
 ELIGIBLE = {"Started": False, "Finished": True, "Rejected": False, "Crashed": False, "Invalid": False}
-SIM_CRASHED = "Simulation crashed"
-SENSORS_INVALID = "Agent's sensors were invalid"
 PERFECT_DS = 99.9
 
 
@@ -92,15 +92,9 @@ def score_route(rc: float, infractions: dict[str, list[str]], outside_pct: float
             "score_composed": round(max(rc * ip, 0.0), ROUND_SCORE)}
 
 
-def route_status(target_reached: bool, num_infractions: int, failure: str | None) -> str:
-    if target_reached:
-        return "Completed" if num_infractions > 0 else "Perfect"
-    return f"Failed - {failure}" if failure else "Failed"
-
-
 def is_success(record: dict) -> bool:
     """Bench2Drive success: Completed/Perfect and no infraction list (but min speed) has entries."""
-    if record["status"] not in ("Completed", "Perfect"):
+    if not status_of(record).reached:
         return False
     return all(not v for k, v in record["infractions"].items() if k != "min_speed_infractions")
 
@@ -109,35 +103,12 @@ def is_perfect(record: dict) -> bool:
     return record["scores"]["score_composed"] >= PERFECT_DS
 
 
+def status_of(record: dict) -> RouteStatus:
+    return RouteStatus.parse(record["status"])
+
+
 def is_crashed(record: dict) -> bool:
-    return SIM_CRASHED in record["status"]
-
-
-def make_record(*, route_id: int, repetition: int, scenario_name: str, weather_id: str, town: str,
-                infractions: dict[str, list[str]], rc: float, outside_pct: float, target_reached: bool,
-                failure: str | None, route_length: float, duration_game: float, duration_system: float,
-                extras: dict) -> dict:
-    """One route record: Bench2Drive's keys in its order, then wzbench's `extras` (layout_id, family, ...)."""
-    infractions = {k: list(infractions.get(k, ())) for k in INFRACTION_KEYS}
-    num = sum(len(v) for v in infractions.values())  # min-speed events included, as Bench2Drive counts them
-    scored = num - len(infractions["min_speed_infractions"])  # but they never make a route less than Perfect
-    key = route_key(route_id, repetition)
-    rec = {
-        "index": -1,  # set from the schedule order when the record is stored
-        "route_id": key,
-        "scenario_name": scenario_name,
-        "weather_id": weather_id,
-        "save_name": f"{key}_{town}_{scenario_name}",
-        "status": route_status(target_reached, scored, failure),
-        "num_infractions": num,
-        "infractions": infractions,
-        "scores": score_route(100.0 if target_reached else rc, infractions, outside_pct),
-        "meta": {"route_length": round(route_length, ROUND_META), "duration_game": round(duration_game, ROUND_META),
-                 "duration_system": round(duration_system, ROUND_META)},
-        "town_name": town,
-    }
-    rec.update(extras)
-    return rec
+    return status_of(record).crashed
 
 
 def _outside_km(record: dict) -> float:
@@ -159,7 +130,7 @@ def global_record(records: list[dict], total: int) -> dict:
     status = "Perfect"
     exceptions = []
     for r in records:
-        result = "Failed" if "Failed" in r["status"] else r["status"]
+        result = status_of(r).outcome.value
         if result == "Failed":
             exceptions.append([r["route_id"], r["index"], r["status"]])
             status = "Failed"
@@ -199,9 +170,9 @@ def entry_status(records: list[dict], total: int) -> str:
         return "Started"
     status = "Finished"
     for r in records:
-        if SIM_CRASHED in r["status"]:
+        if status_of(r).crashed:
             status = "Crashed"
-        elif SENSORS_INVALID in r["status"]:
+        elif status_of(r).rejected:
             status = "Rejected"
     return status
 

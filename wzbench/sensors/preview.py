@@ -53,7 +53,7 @@ def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768
                 seed: int = 0) -> list[Path]:
     from PIL import Image
 
-    from wzbench.agent import CAMERA, LIDAR, SensorSpec
+    from wzbench.api.sensors import CAMERA, LIDAR, SensorSpec
     from wzbench.sensors.renderer import Renderer
     from wzbench.sensors.weather import weather_params
     from wzbench.sim import compile

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wzbench.agent import CAMERA, LIDAR, SensorError, SensorSpec
+from wzbench.api.sensors import CAMERA, LIDAR, SensorError, SensorSpec
 from wzbench.sensors import rig
 from wzbench.sensors.camera import OUTPUTS, Camera
 from wzbench.sensors.gl import context

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wzbench import geometry as G
+from wzbench.clock import DT
 from wzbench.control import Control
 from wzbench.errors import AgentFault, InputError
 from wzbench.scenarios import model as M
@@ -35,7 +36,6 @@ from wzbench.sim.grid import AllPairs, Grid
 from wzbench.sim.road import build_network, build_paths
 from wzbench.sim.traffic import TrafficVehicle, step_traffic
 
-DT = 0.05
 EGO_KEY = -1
 TRAFFIC_ID0 = 1000
 ACTIVATION_MARGIN = 0.3  # m around a vehicle's swept footprint within which pushable devices join the space

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from wzbench.clock import DT
 from wzbench.errors import InputError
 from wzbench.stats.load import parse_location
 
-DT = 0.05
 CONTACT_MATCH_M = 3.0  # a located collision message and a recorded contact onset this near are one event
 
 

@@ -17,6 +17,7 @@ import pandas as pd
 
 from wzbench import PROTOCOL
 from wzbench.errors import InputError
+from wzbench.runner.status import is_crashed_text
 
 RESULTS = "results.json"
 ROUTES_CSV = "routes.csv"
@@ -25,7 +26,6 @@ WEATHERS = ("clear_day", "foggy_dusk", "storm_night")  # route 3k+w of layout k
 # header keys under which a runner may record the scenario catalogue's identity
 CATALOGUE_KEYS = ("catalogue_hash", "scenario_catalogue_hash", "catalogue_sha256", "catalogue")
 COLLISION_KEYS = ("collisions_layout", "collisions_vehicle", "collisions_pedestrian")
-SIM_CRASHED = "Simulation crashed"
 _KEY = re.compile(r"^RouteScenario_(\d+)_rep(\d+)$")
 _LOC = re.compile(r"at \(x=([-+0-9.eE]+), y=([-+0-9.eE]+), z=([-+0-9.eE]+)\)")
 
@@ -119,7 +119,7 @@ def _row_from_record(rec, i: int, source: str, locations: list[dict]) -> dict:
         "device_type": str(rec.get("device_type") or "?"),
         "weather": str(rec.get("weather_id") or WEATHERS[route % 3]),
         "status": status, "ds": scores["score_composed"], "rc": scores["score_route"], "ip": scores["score_penalty"],
-        "success": bool(success), "perfect": scores["score_composed"] >= PERFECT_DS, "crashed": SIM_CRASHED in status,
+        "success": bool(success), "perfect": scores["score_composed"] >= PERFECT_DS, "crashed": is_crashed_text(status),
         **coll, "collisions": sum(coll.values()),
         "device_strikes": int(wz.get("devices_struck", sum((wz.get("device_strikes") or {}).values()))),
         "infractions": sum(len(v) for v in inf.values()),
@@ -169,7 +169,7 @@ def _load_csv(path: Path) -> list[dict]:
             "weather": r.get("weather") or WEATHERS[route % 3], "status": status,
             "ds": vals["driving_score"], "rc": vals["route_completion"], "ip": vals["infraction_penalty"],
             "success": bool(int(_num(r.get("success") or 0, source, f"{pre}.success"))),
-            "perfect": vals["driving_score"] >= PERFECT_DS, "crashed": SIM_CRASHED in status,
+            "perfect": vals["driving_score"] >= PERFECT_DS, "crashed": is_crashed_text(status),
             **coll, "collisions": sum(coll.values()),
             "device_strikes": int(_num(r.get("device_strikes") or 0, source, f"{pre}.device_strikes")),
             "infractions": float("nan"), "route_length": float("nan"), "km_driven": float("nan"),

@@ -60,6 +60,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                        description="An agent drives the dataset's layouts closed loop; its poses are rendered and "
                                    "annotated like replay frames (wzbench.wave.dagger).")
     d.add_argument("--agent", default="bfpp_cam", help="registered agent or file.py:Class (default bfpp_cam)")
+    d.add_argument("--agent-config", default=None, metavar="JSON|FILE",
+                   help="the agent's config, e.g. '{\"weights\": \"runs/x/bfpp_cam_tiny.pt\"}' (as for wzbench run)")
     d.add_argument("--families", default="all", help=f"comma list or all ({', '.join(M.FAMILIES)})")
     d.add_argument("--splits", default="train,val", help="dataset splits whose layouts are driven (default train,val)")
     d.add_argument("--rollouts", type=int, default=2, help="rollouts per layout, each its own condition (default 2)")
@@ -144,7 +146,8 @@ def _gen_config(args, replays: int = 1):
 
 
 def cmd_dagger(args) -> int:
-    from wzbench.agent import resolve_agent
+    from wzbench.api.config import parse_agent_config
+    from wzbench.api.registry import resolve_agent
     from wzbench.wave.dagger import RolloutConfig, generate
     from wzbench.wave.generate import WorkerDied
 
@@ -156,10 +159,12 @@ def cmd_dagger(args) -> int:
         if not getattr(args, name) > 0:
             raise InputError(f"--{name.replace('_', '-')}", "value", f"must be > 0, got {getattr(args, name)}")
     splits = _list_arg(args.splits, ("train", "val", "ood"), "--splits")
-    resolve_agent(args.agent)  # a bad name fails here, before any worker starts
+    spec = resolve_agent(args.agent)  # a bad name or config fails here, before any worker starts
+    spec.check_config(spec.config(parse_agent_config(args.agent_config)))
     rc = RolloutConfig(agent=args.agent, families=_list_arg(args.families, M.FAMILIES, "--families"),
                        rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits,
-                       takeovers=args.takeovers, takeover_s=args.takeover_s, still_frames=args.still_frames)
+                       takeovers=args.takeovers, takeover_s=args.takeover_s, still_frames=args.still_frames,
+                       agent_config=args.agent_config)
     try:
         m = generate(cfg, rc, args.out, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:

@@ -22,6 +22,7 @@ before its frames, so a rerun neither drives again nor rewrites finished frames 
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -31,12 +32,13 @@ from pathlib import Path
 import numpy as np
 
 from wzbench import geometry as G
+from wzbench.api.config import parse_agent_config
+from wzbench.clock import DT
 from wzbench.scenarios import model as M
 from wzbench.wave import generate as GEN
 from wzbench.wave import schema as S
 from wzbench.wave.replay import END_MARGIN, Pose
 
-DT = 0.05  # simulator tick (s), as the runner
 STUCK_SPEED = 0.3  # m/s
 SIM_WEATHER = {"day": "clear_day", "dusk": "foggy_dusk", "night": "storm_night"}
 
@@ -53,6 +55,7 @@ class RolloutConfig:
     takeovers: int = 0  # times the expert takes over from a stuck agent, for takeover_s each, before it ends
     takeover_s: float = 5.0
     still_frames: int = 1  # frames kept per spell of standing still (0: all); the rest repeat one view
+    agent_config: str | None = None  # --agent-config: a JSON object inline or a file's path (wzbench.api.config)
 
 
 def sim_weather(condition: str) -> str:
@@ -62,7 +65,7 @@ def sim_weather(condition: str) -> str:
 
 def build_plan(cfg: GEN.GenConfig, rc: RolloutConfig) -> list[GEN.Sequence]:
     """One Sequence per (layout of a wanted family and split, rollout); n_frames is 0 until driven."""
-    from wzbench.agent import route_option
+    from wzbench.api.map_track import route_option
 
     seqs = []
     for k in range(cfg.layouts_per_town):
@@ -88,14 +91,21 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
     """Drive `layout` with the agent; (poses every frame_dt s, info {end, seconds, expert_frames, hash,
     provenance}). With rc.takeovers, a stuck agent is relieved by the privileged expert (registry `expert`) for
     rc.takeover_s seconds, up to rc.takeovers times (a mixture policy, as DAgger's beta), so the states after
-    the first failure are reached too; the agent keeps being called meanwhile, its controls unused."""
-    from wzbench import sim
-    from wzbench.agent import make_route_plan, provenance_of, resolve_agent
+    the first failure are reached too; the agent keeps being called meanwhile, its controls unused.
 
-    world = sim.compile(layout, seed, weather=weather_id)
-    plan = make_route_plan(layout.route.waypoints, layout.route.commands, map_lanes=layout.road.lanes)
-    agent = _Driver(spec, world, layout, plan, weather_id, seed)
-    expert = _Driver(resolve_agent("expert"), world, layout, plan, weather_id, seed) if rc.takeovers else None
+    The loop is the benchmark's: an Episode (wzbench.runner.episode) ticks the world, AgentSessions
+    (wzbench.runner.session) drive the agent and the expert, so an agent faults here as it would in a run."""
+    from wzbench.api.registry import resolve_agent
+    from wzbench.runner.episode import Episode
+    from wzbench.runner.session import AgentSession, route_config
+
+    episode = Episode(layout, seed, weather_id)
+    world = episode.world
+    config = route_config(spec.config(parse_agent_config(rc.agent_config), announce=False), seed, -1, weather_id)
+    sessions = [AgentSession(spec, config)]
+    if rc.takeovers:
+        expert = resolve_agent("expert")
+        sessions.append(AgentSession(expert, route_config(expert.config(), seed, -1, weather_id)))
     frame_every = max(1, int(round(frame_dt / DT)))
     pts = G.resample(next(o for o in layout.trajectory_options if o.option_id == option_id).points, 1.0)
     total = G.cumulative_length(pts)[-1] - END_MARGIN
@@ -105,7 +115,12 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
     still, tick, end = 0.0, 0, "time"
     standing = 0  # consecutive frame instants standing still
     takeovers, expert_until = rc.takeovers, -1.0
-    try:
+    with contextlib.ExitStack() as stack:
+        for session in sessions:
+            stack.enter_context(session)
+            stack.callback(session.close)
+            session.open(episode.plan, world, layout, weather_id, seed)
+        agent, expert = sessions[0], (sessions[1] if rc.takeovers else None)
         while tick * DT < rc.max_s:
             ego = world.ego
             _, s, lat, _ = G.project_points(pts, np.array([[ego.x, ego.y]]))
@@ -127,7 +142,7 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
                         by_expert.append(len(poses))
                     poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
                 digest.update(np.array([ego.x, ego.y, ego.yaw, ego.speed], np.float64).tobytes())
-            world.step(control)
+            episode.step(control)
             tick += 1
             still = still + DT if world.ego.speed < STUCK_SPEED and tick * DT > 2.0 else 0.0
             if still >= rc.stuck_s and tick * DT >= expert_until:
@@ -136,62 +151,34 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
                     break
                 takeovers -= 1
                 expert_until, still = tick * DT + rc.takeover_s, 0.0
-        provenance = provenance_of(agent.agent)
-    finally:
-        agent.close()
-        if expert is not None:
-            expert.close()
+        provenance = agent.provenance
     return poses, {"end": end, "seconds": round(tick * DT, 2), "expert_frames": by_expert,
                    "hash": digest.hexdigest(), "provenance": provenance}
 
 
-class _Driver:
-    """An agent set up on a world as the runner does (sensors, plan, config), stepped at its decision rate."""
-
-    def __init__(self, spec, world, layout, plan, weather_id: str, seed: int):
-        from wzbench.agent import track_of, validate_sensors
-        from wzbench.control import Control
-        from wzbench.runner.episode import TICK_HZ, _single_threaded_torch
-        from wzbench.runner.observe import Observer
-
-        _single_threaded_torch()
-        self.agent = spec.load_class()()
-        specs = validate_sensors(self.agent.sensors(), track_of(self.agent))
-        config = spec.config()
-        config.update(seed=seed, route_id=-1, weather_id=weather_id)
-        self.agent.setup(plan, config)
-        hz = float(getattr(self.agent, "decision_hz", TICK_HZ) or TICK_HZ)
-        self.every = max(1, int(round(TICK_HZ / hz)))
-        self.observer = Observer(specs, world, layout, weather_id, seed)
-        self.control = Control()
-
-    def step(self, tick: int):
-        from wzbench.runner.episode import _as_control
-
-        if tick % self.every == 0:
-            self.control = _as_control(self.agent.run_step(self.observer.observe(tick, tick * DT), tick * DT))
-        return self.control
-
-    def close(self) -> None:
-        if hasattr(self.agent, "destroy"):
-            self.agent.destroy()
-        self.observer.close()
-
-
 def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
     """What decides a rollout's poses besides its seed: the agent, its weights files named by WZBENCH_*_WEIGHTS
-    (sha256), the rollout rules and the frame rate. A folder's rollouts must all share it. Files an agent
+    (sha256) or by its --agent-config (the config and its weights' sha256), the rollout rules and the frame rate. A folder's rollouts must all share it. Files an agent
     loads by itself (a registry agent's shipped weights) are not part of it: each rollout file records them
     (`provenance`, with their sha256), so check those before extending a folder after the weights changed."""
     import os
+
+    from wzbench.api.registry import resolve_agent
 
     weights = {}
     for key in sorted(k for k in os.environ if k.startswith("WZBENCH_") and k.endswith("_WEIGHTS")):
         path = Path(os.environ[key])
         weights[key] = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else str(path)
-    return {"agent": rc.agent, "weights_env": weights, "stuck_s": rc.stuck_s, "max_s": rc.max_s,
-            "max_offset": rc.max_offset, "takeovers": rc.takeovers, "takeover_s": rc.takeover_s,
-            "still_frames": rc.still_frames, "frame_dt": cfg.frame_dt}
+    identity = {"agent": rc.agent, "weights_env": weights, "stuck_s": rc.stuck_s, "max_s": rc.max_s,
+                "max_offset": rc.max_offset, "takeovers": rc.takeovers, "takeover_s": rc.takeover_s,
+                "still_frames": rc.still_frames, "frame_dt": cfg.frame_dt}
+    config = parse_agent_config(rc.agent_config)
+    if config:  # folders driven without one keep the identity they were written with
+        spec = resolve_agent(rc.agent)
+        identity["agent_config"] = config
+        identity["weights"] = {str(p): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else None
+                               for p in spec.weights_files(spec.config(config, announce=False))}
+    return identity
 
 
 def check_identity(out: Path, identity: dict) -> None:
@@ -217,7 +204,7 @@ class RolloutWorker(GEN.SequenceWorker):
     """A SequenceWorker whose poses come from an agent's rollout (cached in rollouts/<key>.json)."""
 
     def __init__(self, cfg: GEN.GenConfig, out: Path, rc: RolloutConfig):
-        from wzbench.agent import resolve_agent
+        from wzbench.api.registry import resolve_agent
 
         super().__init__(cfg, out)
         self.rc = rc

@@ -39,7 +39,7 @@ def downsample_route(route, sample_factor):
 
 def location_route_to_gps(route, lat_ref=0.0, lon_ref=0.0):
     """[(carla.Transform, option)] -> [({"lat", "lon", "z"}, option)] with CARLA's geo-reference (0, 0)."""
-    from wzbench.agent import xy_to_gnss
+    from wzbench.api.frames import xy_to_gnss
 
     out = []
     for transform, option in route:

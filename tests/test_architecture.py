@@ -1,0 +1,126 @@
+"""The module graph of wzbench/ and agents/: no import cycle (imports inside functions count too), no private name
+imported across packages, and nothing inside the project imports the old ``wzbench.agent`` module."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("wzbench", "agents")
+SKIP = ("wzbench/lbcompat/paths",)  # stand-in leaderboard / srunner packages, imported by their own names
+
+
+def project_modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if any(rel.startswith(s) for s in SKIP):
+                continue
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = path
+    return out
+
+
+def imports_of(name: str, path: Path, modules: dict[str, Path]) -> list[tuple[str, list[str], int]]:
+    """(imported project module, names taken from it, line) for every import statement in the file."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in modules:
+                    found.append((alias.name, [], node.lineno))
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            names = [a.name for a in node.names]
+            for n in names:  # `from pkg import module` imports the module
+                if f"{base}.{n}" in modules:
+                    found.append((f"{base}.{n}", [], node.lineno))
+            taken = [n for n in names if f"{base}.{n}" not in modules]
+            if base in modules and taken:
+                found.append((base, taken, node.lineno))
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    modules = project_modules()
+    return {name: {dep for dep, _, _ in imports_of(name, path, modules) if dep != name}
+            for name, path in modules.items()}
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+    counter = [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    import sys
+
+    sys.setrecursionlimit(10000)
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def top_package(name: str) -> str:
+    parts = name.split(".")
+    return ".".join(parts[:2]) if len(parts) > 1 else parts[0]
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle_between_project_modules():
+    found = cycles(graph())
+    assert not found, "import cycles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_no_private_name_is_imported_across_packages():
+    modules = project_modules()
+    bad = []
+    for name, path in modules.items():
+        for dep, names, line in imports_of(name, path, modules):
+            if top_package(dep) == top_package(name):
+                continue
+            for n in names:
+                if n.startswith("_") and not (n.startswith("__") and n.endswith("__")):
+                    bad.append(f"{path.relative_to(ROOT)}:{line} imports {dep}.{n}")
+    assert not bad, "\n".join(bad)
+
+
+def test_nothing_inside_the_project_imports_the_old_agent_module():
+    modules = project_modules()
+    users = [f"{path.relative_to(ROOT)}:{line}" for name, path in modules.items() if name != "wzbench.agent"
+             for dep, _, line in imports_of(name, path, modules) if dep == "wzbench.agent"]
+    assert not users, users
