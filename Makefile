@@ -49,10 +49,12 @@ validate: install
 	$(BIN)/wzbench scenarios validate
 
 # make bench SUBSET=mini: only the routes of scenarios/subsets/mini.txt, into results/<agent>_mini
+# make bench AGENT_CONFIG='{"weights": "runs/x/bfpp_cam_tiny.pt"}': the agent's config (JSON or a file's path)
 SUBSET_FILE = scenarios/subsets/$(SUBSET).txt
 bench: install
 	$(if $(SUBSET),@test -f $(SUBSET_FILE) || { echo "no subset $(SUBSET_FILE)"; exit 2; })
 	$(BIN)/wzbench run --agent $(AGENT) --routes $(ROUTES) --workers $(WORKERS) --repetitions $(REPS) --resume \
+		$(if $(AGENT_CONFIG),--agent-config '$(AGENT_CONFIG)') \
 		$(if $(SUBSET),--route-ids $(shell cat $(SUBSET_FILE) 2>/dev/null)) \
 		--out results/$(AGENT)$(if $(SUBSET),_$(SUBSET))$(if $(filter-out 1,$(REPS)),_reps$(REPS))
 

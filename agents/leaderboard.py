@@ -2,7 +2,9 @@
 
     wzbench run --agent path/to/agent.py ...            # the class its get_entry_point() names
     wzbench run --agent path/to/agent.py:MyAgent ...    # a named AutonomousAgent subclass
-    WZBENCH_LB_CONFIG=path/to/conf wzbench run ...       # the agent's path_to_conf_file (default "")
+    wzbench run --agent-config '{"path_to_conf_file": "path/to/conf"}' ...   # its setup(path_to_conf_file)
+
+(the agent's path_to_conf_file, default ""; $WZBENCH_LB_CONFIG is a documented override, printed when used)
 
 (registry name `leaderboard`: agents/examples/lb_example_agent.py). The agent's imports resolve to wzbench's
 stand-ins at the real paths (wzbench.lbcompat: ``leaderboard.autoagents.autonomous_agent``,
@@ -22,7 +24,6 @@ from __future__ import annotations
 
 import inspect
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,6 @@ from wzbench.lbcompat.world import WORLD
 
 EXAMPLE = Path(__file__).resolve().parent / "examples" / "lb_example_agent.py"
 WORLD_SENSOR = "wzbench_world"  # the hidden ground-truth sensor behind CarlaDataProvider (MAP track)
-CONFIG_ENV = "WZBENCH_LB_CONFIG"
 
 
 def install_shims(force: bool = False) -> bool:
@@ -114,6 +114,11 @@ class LeaderboardAdapter:
     decision_hz = 20.0
     agent_path: str = str(EXAMPLE)
     agent_class: str | None = None
+    CONFIG_ENV = {"path_to_conf_file": "WZBENCH_LB_CONFIG"}
+
+    @classmethod
+    def from_config(cls, config: dict) -> "LeaderboardAdapter":
+        return cls(str(config.get("path_to_conf_file", "")))
 
     @classmethod
     def check_config(cls, config: dict) -> None:
@@ -123,8 +128,8 @@ class LeaderboardAdapter:
         if not path.is_file():
             raise InputError(str(path), "--agent", "no such leaderboard agent file")
 
-    def __init__(self):
-        self.conf = os.environ.get(CONFIG_ENV, "")
+    def __init__(self, conf: str = ""):
+        self.conf = conf
         self.agent = load_leaderboard_agent(self.agent_path, self.conf, self.agent_class)
         self.track = track_name(getattr(self.agent, "track", SENSORS))
 

@@ -95,6 +95,7 @@ def test_registry_has_the_bf_agents():
 
 def test_agents_load_their_variant(tmp_path, monkeypatch):
     from agents.bf.agent import BFDistinctAgent, BFIntegratedAgent
+    from wzbench.api import resolve_agent
     from wzbench.errors import InputError
 
     for cls, variant in ((BFDistinctAgent, "distinct"), (BFIntegratedAgent, "integrated")):
@@ -102,11 +103,14 @@ def test_agents_load_their_variant(tmp_path, monkeypatch):
                           attn_heads=2)
         path = tmp_path / f"{variant}.pt"
         torch.save({"config": cfg.to_dict(), "model": BF(cfg).state_dict()}, path)
-        monkeypatch.setenv(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", str(path))
-        agent = cls()
+        agent = cls.from_config({"weights": str(path)})
         assert agent.model.cfg.variant == variant and agent.sensors()[0].width == 192
         ents = agent.predict(np.zeros((108, 192, 4), np.uint8))
         assert 1 <= len(ents) <= 2 and ents[0]["type"] == "trajectory"
-        monkeypatch.setenv(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", str(tmp_path / "missing.pt"))
         with pytest.raises(InputError):
-            cls()
+            cls.from_config({"weights": str(tmp_path / "missing.pt")})
+        # the documented environment override still names the weights, through the one config dict
+        monkeypatch.setenv(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", str(path))
+        spec = resolve_agent(f"bf_{variant}")
+        config = spec.config({})
+        assert config == {"weights": str(path)} and spec.weights_files(config) == [path]

@@ -5,11 +5,11 @@ trajectories) -> the two most probable as BF++ entities -> the BF++ route-comman
 (agents.bfpp.decode.select_option) and the exact BF++ controller (agents/control.py BFPPController: pure
 pursuit 6 m on the selected centre line, utility-LiDAR speed governor); localisation for the route command is
 GNSS + compass. Everything but the perception model is BFPPAgent's, so the closed-loop ablation isolates the
-model. Weights: agents/weights/bf_<variant>_tiny.pt, or $WZBENCH_BF_<VARIANT>_WEIGHTS, or `weights=`.
+model. Config key (``--agent-config``): ``weights`` (default agents/weights/bf_<variant>_tiny.pt); documented
+override, printed when used: $WZBENCH_BF_DISTINCT_WEIGHTS / $WZBENCH_BF_INTEGRATED_WEIGHTS.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -29,11 +29,11 @@ DEFAULT_WEIGHTS = {"distinct": WEIGHTS_DIR / "bf_distinct_tiny.pt", "integrated"
 
 
 def weights_file(variant: str, weights: str | None = None) -> Path:
-    """The BF weights of a variant: `weights`, else $WZBENCH_BF_<VARIANT>_WEIGHTS, else the shipped file;
-    InputError when it does not exist."""
+    """The BF weights of a variant: the config's `weights`, else the shipped file; InputError when it does not
+    exist."""
     if variant not in DEFAULT_WEIGHTS:
         raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
-    path = Path(weights or os.environ.get(f"WZBENCH_BF_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+    path = Path(weights or DEFAULT_WEIGHTS[variant])
     if not path.exists():
         raise InputError(str(path), "<file>", f"BF weights not found (train with `wzbench-train bf --model bf-{variant}`)")
     return path
@@ -43,15 +43,22 @@ class BFAgent(BFPPAgent):
     decision_hz = 10.0
     VARIANT = "distinct"
 
+    CONFIG_KEYS = ("weights",)
+    CONFIG_ENV = {"weights": "WZBENCH_BF_DISTINCT_WEIGHTS"}
+
+    @classmethod
+    def from_config(cls, config: dict) -> "BFAgent":
+        return cls(weights=config.get("weights"))
+
     @classmethod
     def check_config(cls, config: dict) -> None:
-        """Before any route: no --agent-config keys (weights from WZBENCH_BF_<VARIANT>_WEIGHTS); the file exists."""
-        check_config_keys(config, (), cls.__name__)
-        weights_file(cls.VARIANT)
+        """Before any route: only the key weights; the file exists."""
+        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
+        weights_file(cls.VARIANT, config.get("weights"))
 
     @classmethod
     def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(cls.VARIANT)]
+        return [weights_file(cls.VARIANT, config.get("weights"))]
 
     def __init__(self, variant: str = "distinct", weights: str | None = None, threads: int = 1, **_):
         self.weights = weights_file(variant, weights)
@@ -91,6 +98,7 @@ class BFIntegratedAgent(BFAgent):
     """Registry `bf_integrated` (BF-IntegratedPlanner)."""
 
     VARIANT = "integrated"
+    CONFIG_ENV = {"weights": "WZBENCH_BF_INTEGRATED_WEIGHTS"}
 
     def __init__(self, **kw):
         kw.pop("variant", None)

@@ -4,12 +4,14 @@ Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> tw
 route-command masking -> lane snapping (the midpoint of a consistent predicted lane pair, not within 25 m of
 a detected work zone) -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
-Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py,
-`backend=` / WZBENCH_BACKEND: auto | onnx | torch).
+Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py).
+
+Config keys (``--agent-config``, wzbench.api.config): ``weights`` (a .pt file; default the shipped
+agents/weights/bfpp_<cam|lidar>_tiny.pt) and ``backend`` (auto | onnx | torch). Documented overrides, printed when
+used: $WZBENCH_BFPP_CAMERA_WEIGHTS / $WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS and $WZBENCH_BACKEND.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -32,11 +34,11 @@ DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": W
 
 
 def weights_file(variant: str, weights: str | None = None) -> Path:
-    """The BF++ weights a variant drives with: `weights`, else $WZBENCH_BFPP_<VARIANT>_WEIGHTS, else the shipped
-    file; InputError when it does not exist."""
+    """The BF++ weights a variant drives with: the config's `weights`, else the shipped file; InputError when it
+    does not exist."""
     if variant not in DEFAULT_WEIGHTS:
         raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
-    path = Path(weights or os.environ.get(f"WZBENCH_BFPP_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+    path = Path(weights or DEFAULT_WEIGHTS[variant])
     if not path.exists():
         raise InputError(str(path), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
     return path
@@ -46,18 +48,23 @@ class BFPPAgent:
     track = SENSORS
     decision_hz = 10.0
     VARIANT = "camera"
+    CONFIG_KEYS = ("weights", "backend")
+    CONFIG_ENV = {"weights": "WZBENCH_BFPP_CAMERA_WEIGHTS", "backend": "WZBENCH_BACKEND"}
+
+    @classmethod
+    def from_config(cls, config: dict) -> "BFPPAgent":
+        return cls(weights=config.get("weights"), backend=config.get("backend"))
 
     @classmethod
     def check_config(cls, config: dict) -> None:
-        """Before any route: no --agent-config keys (weights and backend come from WZBENCH_* variables), the
-        weights file exists and the backend name is known."""
-        check_config_keys(config, (), cls.__name__)
-        weights_file(cls.VARIANT)
-        resolve_backend(None)
+        """Before any route: only the keys weights and backend, the weights file exists and the backend is known."""
+        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
+        weights_file(cls.VARIANT, config.get("weights"))
+        resolve_backend(config.get("backend"))
 
     @classmethod
     def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(cls.VARIANT)]
+        return [weights_file(cls.VARIANT, config.get("weights"))]
 
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
@@ -166,9 +173,10 @@ class BFPPCameraAgent(BFPPAgent):
 
 
 class BFPPCameraLidarAgent(BFPPAgent):
-    """Registry `bfpp_lidar` / `bfpp_camlidar`."""
+    """Registry `bfpp_lidar` (alias `bfpp_camlidar`)."""
 
     VARIANT = "camera_lidar"
+    CONFIG_ENV = {"weights": "WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS", "backend": "WZBENCH_BACKEND"}
 
     def __init__(self, **kw):
         super().__init__(variant="camera_lidar", **kw)

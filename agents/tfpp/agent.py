@@ -4,14 +4,13 @@ Camera (192x108 by default) + the perception LiDAR's bird's-eye grid -> TFPP -> 
 target-speed distribution -> TF++'s controller (agents/tfpp/controller.py: steering PID on the angle to the
 aim point, speed PID on the expected target speed). The route command (GNSS + compass localisation on the
 route plan, RouteTracker) conditions the model; no other route information reaches it. Decision rate 10 Hz
-(as BF++), one intra-op thread, ONNX Runtime by default (agents/onnx_backend.py; `backend=` / WZBENCH_BACKEND).
+(as BF++), one intra-op thread, ONNX Runtime by default (agents/onnx_backend.py).
 
-Weights: `agents/weights/tfpp_tiny.pt`, or $WZBENCH_TFPP_WEIGHTS, or {"weights": PATH} in --agent-config (read
-in setup(); the sensor rig comes from the constructor's weights, so a config override must share its resolution).
+Config keys (``--agent-config``, wzbench.api.config): ``weights`` (default agents/weights/tfpp_tiny.pt) and
+``backend`` (auto | onnx | torch); documented overrides, printed when used: $WZBENCH_TFPP_WEIGHTS, $WZBENCH_BACKEND.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -34,11 +33,11 @@ DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "tfpp_tiny.p
 
 
 def weights_file(weights: str | None = None) -> Path:
-    """`weights`, else $WZBENCH_TFPP_WEIGHTS, else the shipped file; InputError when it does not exist."""
-    path = Path(weights or os.environ.get("WZBENCH_TFPP_WEIGHTS", DEFAULT_WEIGHTS))
+    """The config's `weights`, else the shipped file; InputError when it does not exist."""
+    path = Path(weights or DEFAULT_WEIGHTS)
     if not path.exists():
         raise InputError(str(path), "<file>", "TF++-style weights not found (train with `wzbench-train tfpp`, "
-                         "or set WZBENCH_TFPP_WEIGHTS)")
+                         "or name them: --agent-config '{\"weights\": PATH}')")
     return path
 
 
@@ -46,12 +45,19 @@ class TFPPAgent:
     track = SENSORS
     decision_hz = 10.0
 
+    CONFIG_KEYS = ("weights", "backend")
+    CONFIG_ENV = {"weights": "WZBENCH_TFPP_WEIGHTS", "backend": "WZBENCH_BACKEND"}
+
+    @classmethod
+    def from_config(cls, config: dict) -> "TFPPAgent":
+        return cls(weights=config.get("weights"), backend=config.get("backend"))
+
     @classmethod
     def check_config(cls, config: dict) -> None:
-        """Before any route: only the key `weights`; the weights file exists; the backend name is known."""
-        check_config_keys(config, ("weights",), cls.__name__)
+        """Before any route: only the keys weights and backend; the weights file exists; the backend is known."""
+        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
         weights_file(config.get("weights"))
-        resolve_backend(None)
+        resolve_backend(config.get("backend"))
 
     @classmethod
     def weights_files(cls, config: dict) -> list[Path]:
@@ -75,14 +81,6 @@ class TFPPAgent:
                 SensorSpec(GNSS, "gnss"), SensorSpec(IMU, "imu"), SensorSpec(SPEEDOMETER, "speed")]
 
     def setup(self, plan, config=None) -> None:
-        config = dict(config or {})
-        w = config.get("weights")
-        if w and Path(w) != self.weights:
-            model, _ = load_model(w)
-            if (model.cfg.image_width, model.cfg.image_height) != (self.cfg.image_width, self.cfg.image_height):
-                raise InputError(str(w), "config", "weights at another resolution than the constructor's rig")
-            self.model, self.cfg, self.weights = model, model.cfg, Path(w)
-            self._build_backend()
         self.tracker = RouteTracker(plan)
         self.controller = TFPPController()
 

@@ -3,13 +3,12 @@
 its ``check_config`` and names its weights (``weights_files``). docs/running.md lists the keys of each agent.
 
 An agent class may declare ``CONFIG_ENV = {"weights": "WZBENCH_..."}``: a set variable overrides that key and
-says so on stderr, once per merge (the older way of choosing weights, kept for existing scripts).
+says so on stdout, once per merge (the older way of choosing weights, kept for existing scripts).
 """
 from __future__ import annotations
 
 import json
 import os
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -46,7 +45,7 @@ def env_overrides(cls, config: Mapping, environ: Mapping | None = None, announce
             out[key] = value
             if announce:
                 was = f" (was {config[key]!r})" if key in config else ""
-                print(f"wzbench: {name}={value} overrides agent config {key!r}{was}", file=sys.stderr)
+                print(f"wzbench: {name}={value} overrides agent config {key!r}{was}", flush=True)
     return out
 
 
