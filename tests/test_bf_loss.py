@@ -116,7 +116,7 @@ def tiny_data(tmp_path):
 
 def test_train_resume_and_ablation(tiny_data, tmp_path):
     from agents.bf.ablation import write_ablation
-    from agents.bfpp.train import main
+    from agents.train_cli import main
 
     run = tmp_path / "run"
     args = ["bf", "--model", "bf-distinct", "--data", str(tiny_data), "--out", str(run), "--epochs", "1",

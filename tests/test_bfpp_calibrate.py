@@ -13,7 +13,7 @@ from agents.bfpp.calibrate import best_thresholds, calibrate, f1_by_threshold, m
 from agents.bfpp.decode import decode, merge_duplicates
 from agents.bfpp.loss import TYPE_QUERIES
 from agents.bfpp.model import BFPP, make_config
-from agents.bfpp.train import main
+from agents.train_cli import main
 from wave_fixtures import write_tiny_dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -6,7 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from agents.bfpp.train import main, multi_option_frames
+from agents.bfpp.train import multi_option_frames
+from agents.train_cli import main
 from wave_fixtures import write_tiny_dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

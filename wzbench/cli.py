@@ -7,14 +7,29 @@ import sys
 from wzbench.errors import InputError
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's usage errors: one line, exit 2
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the project's error rule: a usage error is one line on stderr and exit code 2 (for every
+    command line of the project: `wzbench`, `wzbench-train`)."""
+
+    def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def dispatch(args, prog: str) -> int:
+    """Run a parsed command (`args.func`): an InputError becomes one line on stderr and exit code 2."""
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="wzbench", description="closed-loop work-zone driving benchmark")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="wzbench", description="closed-loop work-zone driving benchmark")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     from wzbench.scenarios.cli import add_parser as add_scenarios
 
     add_scenarios(sub)
@@ -43,15 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"wzbench: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("wzbench: interrupted", file=sys.stderr)
-        return 130
+    return dispatch(parser.parse_args(argv), "wzbench")
 
 
 if __name__ == "__main__":

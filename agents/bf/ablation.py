@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader
 
+from agents.bf.train import evaluate, holdout_value, load_any, spread_subset
 from wzbench.errors import InputError
 from wzbench.openloop.metrics import format_table
 from wzbench.runner.results import summary_path
@@ -26,7 +27,6 @@ STYLE = {"bf_distinct": ("tab:blue", "o"), "bf_integrated": ("tab:red", "s"), "b
 
 
 def evaluate_checkpoint(ckpt: str, data: str, split: str | None, holdout, limit: int | None, batch_size: int) -> dict:
-    from agents.bf.train import _spread, evaluate, load_any
     from wzbench.wave.dataset import WaveDataset
     from wzbench.wave.kitti import KittiDataset, kitti_root
 
@@ -38,7 +38,7 @@ def evaluate_checkpoint(ckpt: str, data: str, split: str | None, holdout, limit:
                           holdout=holdout)
     else:
         ds = WaveDataset(data, split, resolution=res, raster=raster)
-    ds = _spread(ds, limit)
+    ds = spread_subset(ds, limit)
     with torch.no_grad():
         ev = evaluate(model, DataLoader(ds, batch_size=batch_size, collate_fn=collate))
     from agents.bf.model import BF, parameter_count
@@ -172,3 +172,44 @@ def write_ablation(data: str, runs: list[tuple[str, str]], closed: list[tuple[st
         (out / f"{name}_openloop.txt").write_text(format_table(r["metrics"]) + "\n")
     figs = plot(open_loop, out) if open_loop else []
     return {"markdown": str(out / "ablation.md"), "json": str(out / "ablation.json"), "figures": [str(p) for p in figs]}
+
+
+def add_parser(sub) -> None:
+    """`wzbench-train bf-ablation ...` (mounted by agents.train_cli)."""
+    a = sub.add_parser("bf-ablation", help="BF ablation table (per-class P/R/F1 at 0.1/0.3/0.5 m) and its plots")
+    a.add_argument("--data", required=True, help="dataset to evaluate (generated or KITTI-format)")
+    a.add_argument("--split", default="val", help="split of a generated dataset (default val)")
+    a.add_argument("--holdout-scenario", default=None, help="KITTI data: evaluate on scenario N")
+    a.add_argument("--run", action="append", default=[], metavar="NAME=CKPT",
+                   help="a model to evaluate (BF or BF++ checkpoint); repeat")
+    a.add_argument("--closed", action="append", default=[], metavar="NAME=RUN_DIR",
+                   help="closed-loop results folder of `wzbench run` (summary.json); repeat")
+    a.add_argument("--limit", type=int, default=None, help="evaluate N frames spread over the split")
+    a.add_argument("--batch-size", type=int, default=12)
+    a.add_argument("--threads", type=int, default=None)
+    a.add_argument("--out", required=True, help="folder for ablation.md / ablation.json / the plots")
+    a.set_defaults(func=cmd_ablation)
+
+
+def _pairs(items: list[str], flag: str) -> list[tuple[str, str]]:
+    out = []
+    for s in items:
+        name, sep, path = s.partition("=")
+        if not sep or not name or not path:
+            raise InputError(flag, s, "expected NAME=PATH")
+        out.append((name, path))
+    return out
+
+
+def cmd_ablation(args) -> int:
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    runs = _pairs(args.run, "--run")
+    closed = _pairs(args.closed, "--closed")
+    if not runs and not closed:
+        raise InputError("--run", "<missing>", "give at least one --run NAME=CKPT or --closed NAME=RUN_DIR")
+    res = write_ablation(args.data, runs, closed, args.out, split=args.split,
+                         holdout=holdout_value(args.holdout_scenario),
+                         limit=args.limit, batch_size=args.batch_size)
+    print(Path(res["markdown"]).read_text())
+    return 0

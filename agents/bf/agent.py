@@ -19,7 +19,7 @@ from agents.bf.decode import decode, trajectory_entities
 from agents.bf.train import load_model
 from agents.bfpp.agent import BFPPAgent
 from agents.onnx_backend import weights_provenance
-from agents.bfpp.train import normalise
+from agents.training import normalise
 from agents.control import BFPPController
 from wzbench.api.config import check_config_keys
 from wzbench.errors import InputError

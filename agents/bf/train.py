@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, Subset
 from agents.bf.decode import decode as bf_decode
 from agents.bf.loss import LAMBDA_TRAJ, bf_loss, targets_from_annotation
 from agents.bf.model import BF, BFConfig, make_config, parameter_count
-from agents.bfpp.train import IMAGE_NOISE, atomic_save, normalise
+from agents.training import IMAGE_NOISE, atomic_save, normalise, to_torch_targets
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
@@ -58,9 +58,8 @@ def compute_loss(model, out, batch, lambda_traj: float = LAMBDA_TRAJ):
         return bf_loss(out, [targets_from_annotation(d) for d in batch["annotation"]], model.cfg.variant,
                        lambda_traj)
     from agents.bfpp.loss import bfpp_loss
-    from agents.bfpp.train import _to_torch_targets
 
-    return bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]])
+    return bfpp_loss(out, [to_torch_targets(t) for t in batch["targets"]])
 
 
 def predicted_docs(model, out, n: int) -> list[dict]:
@@ -214,7 +213,8 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
 
 
 # ---------------------------------------------------------------------------------------------- data
-def _spread(ds, limit: int | None):
+def spread_subset(ds, limit: int | None):
+    """`limit` frames spread evenly over `ds` (all of them without a limit)."""
     if limit is None or limit >= len(ds):
         return ds
     return Subset(ds, spread_indices(len(ds), limit))
@@ -236,7 +236,7 @@ def make_datasets(data: str, resolution: tuple[int, int], raster: bool = False, 
                              "(export one with `wzbench wave export-kitti`)")
         tr = WaveDataset(data, "train", resolution=resolution, raster=raster)
         va = WaveDataset(data, "val", resolution=resolution, raster=raster)
-    return _spread(tr, limit), _spread(va, val_limit)
+    return spread_subset(tr, limit), spread_subset(va, val_limit)
 
 
 def _resolution(value: str | None):
@@ -280,7 +280,8 @@ def _common(p, finetune: bool) -> None:
     p.add_argument("--lambda-traj", type=float, default=LAMBDA_TRAJ, help="weight of L_traj (distinct)")
 
 
-def add_bf_parsers(sub) -> None:
+def add_parser(sub) -> None:
+    """`wzbench-train bf ...` and `wzbench-train finetune ...` (mounted by agents.train_cli)."""
     b = sub.add_parser("bf", help="train BF-IntegratedPlanner or BF-DistinctPlanner")
     b.add_argument("--model", required=True, choices=sorted(MODELS))
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full (Swin-T)")
@@ -291,22 +292,10 @@ def add_bf_parsers(sub) -> None:
     f.add_argument("--model", required=True, choices=sorted(MODELS) + ["bfpp"])
     _common(f, finetune=True)
     f.set_defaults(func=cmd_finetune)
-    a = sub.add_parser("bf-ablation", help="BF ablation table (per-class P/R/F1 at 0.1/0.3/0.5 m) and its plots")
-    a.add_argument("--data", required=True, help="dataset to evaluate (generated or KITTI-format)")
-    a.add_argument("--split", default="val", help="split of a generated dataset (default val)")
-    a.add_argument("--holdout-scenario", default=None, help="KITTI data: evaluate on scenario N")
-    a.add_argument("--run", action="append", default=[], metavar="NAME=CKPT",
-                   help="a model to evaluate (BF or BF++ checkpoint); repeat")
-    a.add_argument("--closed", action="append", default=[], metavar="NAME=RUN_DIR",
-                   help="closed-loop results folder of `wzbench run` (summary.json); repeat")
-    a.add_argument("--limit", type=int, default=None, help="evaluate N frames spread over the split")
-    a.add_argument("--batch-size", type=int, default=12)
-    a.add_argument("--threads", type=int, default=None)
-    a.add_argument("--out", required=True, help="folder for ablation.md / ablation.json / the plots")
-    a.set_defaults(func=cmd_ablation)
 
 
-def _holdout(v):
+def holdout_value(v):
+    """--holdout-scenario: a KITTI scenario number, or a name."""
     if v is None:
         return None
     try:
@@ -320,7 +309,7 @@ def cmd_bf(args) -> int:
         cfg = make_config(args.config, MODELS[args.model], **_resolution(args.resolution))
     except ValueError as exc:
         raise InputError("--config", args.config, str(exc)) from None
-    holdout = _holdout(args.holdout_scenario)
+    holdout = holdout_value(args.holdout_scenario)
     mult = args.backbone_lr_mult if args.backbone_lr_mult is not None else (
         FINETUNE_BACKBONE_MULT if (holdout is not None and args.init) else 1.0)
     tr, va = make_datasets(args.data, (cfg.image_width, cfg.image_height), False, holdout, args.limit, args.val_limit)
@@ -332,7 +321,7 @@ def cmd_bf(args) -> int:
 
 def cmd_finetune(args) -> int:
     parent, _ = load_any(args.init)
-    holdout = _holdout(args.holdout_scenario)
+    holdout = holdout_value(args.holdout_scenario)
     if args.model == "bfpp":
         from agents.bfpp.model import BFPP, BFPPConfig
         from wzbench.wave.kitti import kitti_root
@@ -359,29 +348,4 @@ def cmd_finetune(args) -> int:
     train(model, tr, va, args.out, args.epochs, args.batch_size, args.lr, mult, args.resume, args.init,
           args.threads, args.val_batches, lambda_traj=args.lambda_traj,
           extra={"holdout_scenario": holdout, "data": str(args.data), "finetuned_from": str(args.init)})
-    return 0
-
-
-def _pairs(items: list[str], flag: str) -> list[tuple[str, str]]:
-    out = []
-    for s in items:
-        name, sep, path = s.partition("=")
-        if not sep or not name or not path:
-            raise InputError(flag, s, "expected NAME=PATH")
-        out.append((name, path))
-    return out
-
-
-def cmd_ablation(args) -> int:
-    from agents.bf.ablation import write_ablation
-
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    runs = _pairs(args.run, "--run")
-    closed = _pairs(args.closed, "--closed")
-    if not runs and not closed:
-        raise InputError("--run", "<missing>", "give at least one --run NAME=CKPT or --closed NAME=RUN_DIR")
-    res = write_ablation(args.data, runs, closed, args.out, split=args.split, holdout=_holdout(args.holdout_scenario),
-                         limit=args.limit, batch_size=args.batch_size)
-    print(Path(res["markdown"]).read_text())
     return 0

@@ -19,7 +19,8 @@ import torch
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
-from agents.bfpp.train import load_model, normalise
+from agents.bfpp.train import load_model
+from agents.training import normalise
 from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
 from agents.control import BFPPController
 from wzbench.api.config import check_config_keys

@@ -22,6 +22,8 @@ import torch
 from torch.utils.data import DataLoader
 
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, DEFAULT_THRESHOLDS, decode, keep_above, to_boundaries
+from agents.bfpp.train import load_model, spread_dataset
+from agents.training import atomic_save, normalise
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate
 
@@ -44,7 +46,6 @@ def thresholds_of(ck: dict) -> dict[str, float]:
 @torch.no_grad()
 def collect_outputs(model, ds: WaveDataset, batch_size: int = 16) -> tuple[list[dict], list[dict]]:
     """Model outputs per batch (only what decoding reads) and the frames' annotations."""
-    from agents.bfpp.train import normalise
 
     outs, annotations = [], []
     for batch in DataLoader(ds, batch_size=batch_size, collate_fn=collate):
@@ -80,7 +81,6 @@ def calibrate(weights: str | Path, data: str | Path, split: str = "train", limit
               write: bool = False, merge_workzone: float | None = None) -> dict:
     """Score the grid on `limit` spread frames of `split`; with `write`, store the chosen thresholds (and the
     table, and the work-zone merge radius, None: no merging) in the weights file, atomically."""
-    from agents.bfpp.train import atomic_save, load_model, spread_dataset
 
     if merge_workzone is not None and not merge_workzone > 0:
         raise InputError("--merge-workzone", str(merge_workzone), "a radius in metres > 0")
@@ -115,7 +115,7 @@ def format_report(report: dict) -> str:
     return "\n".join(lines)
 
 
-def add_calibrate_parser(subparsers) -> None:
+def add_parser(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="choose BF++ decoding thresholds per type on the training split")
     p.add_argument("--weights", required=True, help="checkpoint or shipped weights file")
     p.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")

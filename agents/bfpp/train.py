@@ -1,14 +1,13 @@
 """BF++ training: AdamW (wd 0.05), clipping 1.0, Gaussian image noise 0.02, validation each epoch with the
-open-loop metrics, checkpoints every epoch and `--resume`; the camera+LiDAR schedule of bfpp.md sec. 3.
+open-loop metrics, checkpoints every epoch and `--resume`; the camera+LiDAR schedule of docs/bfpp.md.
 
-    wzbench train bfpp --config tiny --data DATA --out RUN [--epochs N] [--resume]
-    wzbench train bfpp --config tiny --lidar --init RUN_CAM/best.pt --data DATA --out RUN_LIDAR
+    wzbench-train bfpp --config tiny --data DATA --out RUN [--epochs N] [--resume]
+    wzbench-train bfpp --config tiny --lidar --init RUN_CAM/best.pt --data DATA --out RUN_LIDAR
 """
 from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -19,21 +18,11 @@ from torch.utils.data import DataLoader, WeightedRandomSampler
 from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import OBJECTNESS_TARGETS, bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
+from agents.training import IMAGE_NOISE, atomic_save, normalise, to_torch_targets
 from wzbench.errors import InputError
 from wzbench.wave.dataset import ConcatWave, WaveDataset, collate, spread_indices
 
-IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
-IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
-IMAGE_NOISE = 0.02
 LIDAR_STAGE1_EPOCHS = 3  # epochs 0-2: LiDAR branch + gate only, at lr; then decoder/heads/refiner at lr / 4
-
-
-def normalise(image01: torch.Tensor) -> torch.Tensor:
-    return (image01 - IMAGENET_MEAN.to(image01)) / IMAGENET_STD.to(image01)
-
-
-def _to_torch_targets(t: dict) -> dict:
-    return {k: {kk: torch.as_tensor(vv, dtype=torch.float32) for kk, vv in v.items()} for k, v in t.items()}
 
 
 def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
@@ -51,14 +40,6 @@ def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
                 p.requires_grad_(True)
         model.gate.requires_grad_(True)
     return [p for p in model.parameters() if p.requires_grad]
-
-
-def atomic_save(obj: dict, path: str | Path) -> None:
-    """torch.save through a temporary file beside `path`: a reader never sees a half-written checkpoint."""
-    path = Path(path)
-    tmp = path.with_suffix(".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def save_checkpoint(path: Path, model: BFPP, opt, epoch: int, step: int, history: list, extra: dict) -> None:
@@ -92,7 +73,7 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: st
         if max_batches is not None and bi >= max_batches:
             break
         out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness=objectness,
+        _, logs = bfpp_loss(out, [to_torch_targets(t) for t in batch["targets"]], objectness=objectness,
                             match_objectness=match_objectness)
         for k, v in logs.items():
             sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
@@ -216,7 +197,7 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
-            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], **loss_setting)
+            loss, logs = bfpp_loss(outp, [to_torch_targets(t) for t in batch["targets"]], **loss_setting)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
@@ -250,13 +231,6 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
     return out / "best.pt"
 
 
-def export_weights(ckpt: str | Path, dest: str | Path) -> None:
-    """Strip the optimizer: a small file with config, weights and history for `agents/weights/`."""
-    ck = torch.load(ckpt, map_location="cpu", weights_only=False)
-    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"],
-                **{k: ck[k] for k in ("decode_thresholds", "decode_calibration") if k in ck}}, dest)
-
-
 def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: BFPPConfig) -> WaveDataset:
     """`limit` evenly spread frames of `split` (all frames when split is None) at the model's resolution."""
     res = (cfg.image_width, cfg.image_height)
@@ -287,9 +261,8 @@ def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
     return train_ds, WaveDataset(roots[0], "val", resolution=res, raster=cfg.use_lidar)
 
 
-def add_train_parser(subparsers) -> None:
-    p = subparsers.add_parser("train", help="train a model (bfpp, tfpp)")
-    sub = p.add_subparsers(dest="model", required=True)
+def add_parser(sub) -> None:
+    """`wzbench-train bfpp ...` (mounted by agents.train_cli)."""
     b = sub.add_parser("bfpp", help="train BF++-Camera or, with --lidar, BF++-Camera+LiDAR")
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full")
     b.add_argument("--data", required=True,
@@ -317,12 +290,6 @@ def add_train_parser(subparsers) -> None:
                    help="weight W of objectness in the lane / work-zone matching cost, distance (m) - W x "
                         "objectness (DETR's; 0 = distance only, the paper's)")
     b.set_defaults(func=cmd_train)
-    from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
-
-    add_bf_parsers(sub)
-    from agents.tfpp.train import add_parser as add_tfpp_parser  # `wzbench-train tfpp ...`
-
-    add_tfpp_parser(sub)
 
 
 def cmd_train(args) -> int:
@@ -348,69 +315,3 @@ def cmd_train(args) -> int:
           args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every,
           objectness=args.objectness, match_objectness=args.match_objectness)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`wzbench-train bfpp ...` (kept outside `wzbench` so the harness never imports agents)."""
-    import argparse
-    import sys
-
-    from wzbench.cli import _Parser
-
-    parser = _Parser(prog="wzbench-train", description="train wzbench models")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_train_parser(sub)
-    add_predict_parser(sub)
-    from agents.bfpp.calibrate import add_calibrate_parser
-
-    add_calibrate_parser(sub)
-    argv = list(argv if argv is not None else sys.argv[1:])
-    args = parser.parse_args(argv if argv[:1] in (["predict"], ["calibrate"]) else ["train", *argv])
-    try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"wzbench-train: error: {exc}", file=sys.stderr)
-        return 2
-    del argparse
-
-
-@torch.no_grad()
-def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: str | Path,
-                limit: int | None = None) -> int:
-    """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`."""
-    from wzbench.scenarios.layout_io import atomic_write_text
-
-    from agents.bfpp.calibrate import merge_of, thresholds_of
-
-    model, ck = load_model(weights)
-    thresholds, merge = thresholds_of(ck), merge_of(ck)
-    ds = spread_dataset(data, split, limit, model.cfg)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    loader = DataLoader(ds, batch_size=16, collate_fn=collate)
-    n = 0
-    for batch in loader:
-        res = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        for b, name in enumerate(batch["name"]):
-            ents = decode(res, b, obj_threshold=thresholds, merge=merge)
-            doc = {"image_name": f"{name}.png",
-                   "boundaries": to_boundaries(ents, traj_threshold=thresholds["trajectory"])}
-            doc["total_boundaries"] = len(doc["boundaries"])
-            atomic_write_text(out / f"{name}.json", json.dumps(doc))
-            n += 1
-    return n
-
-
-def add_predict_parser(subparsers) -> None:
-    p = subparsers.add_parser("predict", help="write BF++ predictions in the paper's schema for openloop eval")
-    p.add_argument("--weights", required=True)
-    p.add_argument("--data", required=True)
-    p.add_argument("--split", default=None, help="train / val / ood (default: all frames)")
-    p.add_argument("--out", required=True)
-    p.add_argument("--limit", type=int, default=None, help="an evenly spread subset of N frames")
-    p.set_defaults(func=lambda a: print(f"wrote {predict_dir(a.weights, a.data, a.split, a.out, a.limit)} "
-                                        f"predictions to {a.out}") or 0)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

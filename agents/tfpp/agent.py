@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.bfpp.train import normalise
+from agents.training import normalise
 from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
 from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController

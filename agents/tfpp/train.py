@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from agents.bfpp.train import IMAGE_NOISE, atomic_save, export_weights, normalise  # noqa: F401 (export_weights re-exported)
+from agents.training import IMAGE_NOISE, atomic_save, export_weights, normalise
 from agents.tfpp.data import TFPPDataset, collate_tfpp
 from agents.tfpp.model import TFPP, TFPPConfig, parameter_count, tfpp_loss
 from wzbench.errors import InputError
@@ -140,6 +140,7 @@ def _subset(ds, limit: int | None, seed: int):
 
 
 def add_parser(sub) -> None:
+    """`wzbench-train tfpp ...` (mounted by agents.train_cli)."""
     t = sub.add_parser("tfpp", help="train the TF++-style baseline (camera + LiDAR BEV, path + target speed)")
     t.add_argument("--data", required=True, help="dataset folder written by `wzbench wave generate`")
     t.add_argument("--out", required=True, help="run folder (checkpoints, history.json)")
@@ -171,24 +172,3 @@ def cmd_train(args) -> int:
         export_weights(best if best.exists() else Path(args.out) / "last.pt", args.export)
         print(f"exported {args.export}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m agents.tfpp.train ...` (the same as `wzbench-train tfpp ...`)."""
-    import sys
-
-    from wzbench.cli import _Parser
-
-    parser = _Parser(prog="wzbench-train tfpp", description="train the TF++-style baseline")
-    sub = parser.add_subparsers(dest="model", required=True, parser_class=_Parser)
-    add_parser(sub)
-    args = parser.parse_args(["tfpp", *(argv if argv is not None else sys.argv[1:])])
-    try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"wzbench-train: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
