@@ -5,7 +5,7 @@
 - `speed_profile`: posted limits, a lateral-acceleration cap on curvature and a backward braking pass.
 - `lead_on_path` / `follow_speed`: the nearest traffic vehicle on the path ahead and the speed that keeps a safe gap.
 - `actuate`: a desired acceleration -> throttle / brake through the documented powertrain (wzbench.sim.vehicle).
-- `BFPPController`: the BF++ closed-loop controller of spec/sensors-and-control.md sec. 3, exactly as written.
+- `BFPPController`: the BF++ closed-loop controller of docs/bfpp.md, Model, loss and driving, exactly as written.
 """
 from __future__ import annotations
 
@@ -183,7 +183,7 @@ def speed_control(speed: float, v_target: float, gain: float = 1.2, a_max: float
 
 # ------------------------------------------------------------------------------------------------ BF++ controller
 class BFPPController:
-    """BF++ closed loop (paper Sec. S3.5; spec/sensors-and-control.md sec. 3), exact constants.
+    """BF++ closed loop (paper Sec. S3.5; docs/bfpp.md, Model, loss and driving), exact constants.
 
     Pure pursuit on the selected centre line (ego frame, x forward, y right): lookahead 6 m, wheelbase 2.85 m,
     delta = atan2(2 L y_aim, l^2 + y_aim^2), steer = clip(delta / 70 deg, -0.7, 0.7), exponential smoothing 0.6.

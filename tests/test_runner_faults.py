@@ -96,7 +96,7 @@ class SetupRaises(ExpertAgent):
         super().setup(plan, config)
 
 
-class InitRaises:
+class InitRaises(ExpertAgent):  # an agent class (the loader checks the contract) whose constructor fails
     def __init__(self):
         raise ImportError("missing dependency")
 

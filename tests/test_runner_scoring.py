@@ -5,6 +5,8 @@ import math
 import pytest
 
 from wzbench.runner import scoring as S
+from wzbench.runner.records import RouteRecord
+from wzbench.runner.status import RouteStatus
 
 # The spec's record layout (sec. 5), in Bench2Drive's order.
 SPEC_RECORD_KEYS = ["index", "route_id", "scenario_name", "weather_id", "save_name", "status", "num_infractions",
@@ -20,19 +22,21 @@ SPEC_LABELS = ["Avg. driving score", "Avg. route completion", "Avg. infraction p
 
 
 def record(route_id=3, rep=0, rc=100.0, target=True, failure=None, infractions=None, outside_pct=0.0, length=500.0,
-           weather="clear_day", town="town01", extras=None):
-    return S.make_record(route_id=route_id, repetition=rep, scenario_name=f"WorkZone_{route_id // 3}",
-                         weather_id=weather, town=town, infractions=infractions or {}, rc=rc,
-                         outside_pct=outside_pct, target_reached=target, failure=failure, route_length=length,
-                         duration_game=12.3456, duration_system=0.98765,
-                         extras=extras or {"layout_id": "x", "family": "fork", "device_type": "drum",
-                                           "trajectory_hash": "ab"})
+           weather="clear_day", town="town01", **facts):
+    facts = {"layout_id": "x", "family": "fork", "device_type": "drum", "trajectory_hash": "ab", **facts}
+    return RouteRecord(route_id=route_id, repetition=rep, scenario_name=f"WorkZone_{route_id // 3}",
+                       weather_id=weather, town=town, infractions=infractions or {}, rc=rc, outside_pct=outside_pct,
+                       target_reached=target, failure=failure, route_length=length, duration_game=12.3456,
+                       duration_system=0.98765, **facts).to_b2d()
 
 
 def test_record_keys_follow_bench2drive_order_then_wzbench_additions():
     rec = record()
     assert list(rec)[:len(SPEC_RECORD_KEYS)] == SPEC_RECORD_KEYS
-    assert list(rec)[len(SPEC_RECORD_KEYS):] == ["layout_id", "family", "device_type", "trajectory_hash"]
+    assert list(rec)[len(SPEC_RECORD_KEYS):] == ["layout_id", "family", "device_type", "repetition", "seed", "track",
+                                                 "ticks", "outside_route_lanes_pct", "work_zone", "fault", "attempts",
+                                                 "video", "trajectory_hash", "timing"]
+    assert "bench2drive" not in rec and list(record(bench2drive={"efficiency": 1.0}))[-1] == "bench2drive"
     assert list(rec["infractions"]) == B2D_INFRACTIONS
     assert list(rec["scores"]) == ["score_route", "score_penalty", "score_composed"]
     assert list(rec["meta"]) == ["route_length", "duration_game", "duration_system"]
@@ -63,7 +67,8 @@ def test_route_ending_criteria_carry_no_penalty():
     (False, 3, "TickRuntime", "Failed - TickRuntime"),
 ])
 def test_status(target, n, failure, status):
-    assert S.route_status(target, n, failure) == status
+    assert RouteStatus.of(target, n, failure).text == status
+    assert RouteStatus.parse(status).text == status
 
 
 def test_completed_route_scores_rc_100_and_success_only_without_entries():

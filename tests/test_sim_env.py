@@ -72,9 +72,9 @@ def test_check_env_passes_with_the_benchmarks_sensor_rig():
     obs, _ = env.reset(seed=0)
     assert obs["cam"].std() > 1 and (np.abs(obs["lidar"]).sum(axis=1) > 0).sum() > 100
     env.close()
+    radar = [{"type": "sensor.other.radar", "id": "r"}]
     with pytest.raises(InputError, match="observation.sensors"):
-        WorkZoneEnv({"layout": closure_layout(), "observation": {"type": "Sensors",
-                                                                 "sensors": [{"type": "sensor.other.radar", "id": "r"}]}})
+        WorkZoneEnv({"layout": closure_layout(), "observation": {"type": "Sensors", "sensors": radar}})
     assert WorkZoneEnv({"layout": closure_layout(), "observation": {"type": "Sensors"}}).observation_space[
         "rgb_front"].shape == (108, 192, 4)  # the default: the benchmark's sensor agents' rig
 

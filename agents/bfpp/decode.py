@@ -9,7 +9,7 @@ from agents.bfpp.model import N_TRAJ_OPTIONS, QUERIES, anchor_distances
 ANCHORS = anchor_distances().numpy()
 LANE_WIDTH = (2.5, 4.8)  # m: a lane pair narrower or wider than this is not the current lane
 PARALLEL_TOL = 0.6  # m: the pair's width may change this much between the lookahead and twice it
-SNAP_SUPPRESS_RADIUS = 25.0  # m: no lane snapping this near a detected work zone (spec sec. 3)
+SNAP_SUPPRESS_RADIUS = 25.0  # m: no lane snapping this near a detected work zone (docs/bfpp.md)
 BOUNDARY_TYPES = {"lane": "lane_boundary", "workzone": "workzone_boundary", "trajectory": "driving_center_line"}
 
 
@@ -177,7 +177,7 @@ def reference_offset(ents: list[dict], option: dict | None, lookahead: float,
                      work_zone_radius: float = SNAP_SUPPRESS_RADIUS) -> tuple[float, bool]:
     """The controller's aim-point offset y_aim at `lookahead` and whether lane snapping set it.
 
-    Lane snapping (spec sec. 3): when the predicted left and right lane boundaries form a consistent adjacent
+    Lane snapping (docs/bfpp.md): when the predicted left and right lane boundaries form a consistent adjacent
     pair, the reference is their midpoint, except within `work_zone_radius` m of a detected work zone. Our
     reading of "consistent": the pair of :func:`lane_pair`, with the selected option inside it at the lookahead
     and at twice it (an option that leaves the lane, an exit, a fork branch or a lane change, is followed, not

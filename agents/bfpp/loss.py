@@ -1,5 +1,5 @@
 """BF++ loss: Hungarian matching within each entity type on masked mean anchor distance, then
-L = 5 L_point (x2.5 on work-zone curves) + L_vis + 2 L_obj + 0.5 L_range + L_ref  (bfpp.md sec. 4).
+L = 5 L_point (x2.5 on work-zone curves) + L_vis + 2 L_obj + 0.5 L_range + L_ref  (docs/bfpp.md).
 The objectness target of a matched query is 1 (the paper's) or, optionally, a quality score of its match
 (lane and work-zone curves). Optionally (`match_objectness` w > 0, lane and work-zone curves) the matching
 cost is DETR's: distance (m) - w * objectness, so of two queries drawing the same curve the more confident

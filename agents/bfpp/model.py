@@ -24,7 +24,7 @@ def anchor_distances(n: int = N_ANCHORS) -> torch.Tensor:
     return ANCHOR_MIN + (ANCHOR_MAX - ANCHOR_MIN) * (0.35 * t + 0.65 * t**2)
 
 
-# query layout (spec bfpp.md sec. 2): type, prior lateral offset, residual scale
+# query layout (docs/bfpp.md): type, prior lateral offset, residual scale
 QUERIES: list[tuple[str, float, float]] = (
     [("trajectory", 0.0, 9.0)]
     + [("lane", o, 2.5) for o in (-6.0, -2.0, 2.0, 6.0)]

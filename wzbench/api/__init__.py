@@ -35,7 +35,7 @@ __all__ = [
     "ALIASES", "REGISTRY", "AgentSpec", "resolve_agent",
     "COMMAND_NAMES", "PLAN_SPACING_M", "RoutePlan", "RouteTracker", "dense_commands", "make_route_plan",
     "snap_to_map_lanes",
-    "CAMERA", "GNSS", "GROUND_TRUTH", "IMU", "LIDAR", "MAP", "MAX_CAMERA_PX", "OPENDRIVE_MAP", "RADAR", "RENDERED_TYPES",
-    "SENSOR_TYPES", "SENSORS", "SPEEDOMETER", "TRACKS", "SensorError", "SensorSpec", "leaderboard_rules",
+    "CAMERA", "GNSS", "GROUND_TRUTH", "IMU", "LIDAR", "MAP", "MAX_CAMERA_PX", "OPENDRIVE_MAP", "RADAR",
+    "RENDERED_TYPES", "SENSOR_TYPES", "SENSORS", "SPEEDOMETER", "TRACKS", "SensorError", "SensorSpec", "leaderboard_rules",
     "validate_sensors",
 ]

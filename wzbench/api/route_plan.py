@@ -1,4 +1,4 @@
-"""The global plan an agent gets at set-up (RoutePlan, downsampled like the leaderboard's) and a tracker to follow it."""
+"""The global plan an agent gets at set-up (RoutePlan, downsampled like the leaderboard's) and a tracker for it."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""wzbench.openloop: the paper's open-loop metrics (bfpp.md sec. 5) on annotation JSON in the paper's schema.
+"""wzbench.openloop: the paper's open-loop metrics (docs/dataset.md) on annotation JSON in the paper's schema.
 
     from wzbench.openloop import evaluate_dirs, evaluate_frames, OpenLoopEvaluator
     summary = evaluate_dirs("preds/", "data/annotations/")   # dict; format_table(summary) -> str

@@ -1,4 +1,4 @@
-"""Open-loop metrics of the paper (bfpp.md sec. 5), on annotations in the paper's schema.
+"""Open-loop metrics of the paper (docs/dataset.md), on annotations in the paper's schema.
 
 Boundary matching: each pair of curves (prediction, annotation) is sampled at ``n_samples`` (50) points over
 their overlapping forward range; the cost is the mean 3-D point distance (points (x, y(x), 0); curves with no

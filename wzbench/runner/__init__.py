@@ -1,1 +1,1 @@
-"""Closed-loop runner: tick loop, criteria, scores, records, executors (spec/closed-loop-metrics.md)."""
+"""Closed-loop runner: tick loop, criteria, scores, records, executors (docs/running.md)."""

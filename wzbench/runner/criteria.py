@@ -1,4 +1,4 @@
-"""The evaluation criteria of protocol wzbench-v2 (spec/closed-loop-metrics.md sec. 2), one small class each.
+"""The evaluation criteria of protocol wzbench-v2 (docs/running.md), one small class each.
 
 Each criterion is pure state + `update(...)`: it never reads the simulator, only the numbers the tick loop
 passes in, so the tests drive them with hand-made trajectories. Messages follow CARLA's texts.

@@ -263,7 +263,8 @@ class RayExecutor:
                     try:
                         result = ray.get(ref)
                     except Exception as exc:  # worker lost, task error: a harness fault
-                        result = (fault_record(task, Failure.SIM_CRASHED, f"ray: {type(exc).__name__}: {exc}"[:500]), {})
+                        fault = f"ray: {type(exc).__name__}: {exc}"[:500]
+                        result = (fault_record(task, Failure.SIM_CRASHED, fault), {})
                     finished.append((task, result))
                 for ref, (task, t0) in list(inflight.items()):
                     if now - t0 > self.watchdog.route_wall:

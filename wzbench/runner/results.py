@@ -18,7 +18,7 @@ from wzbench import PROTOCOL, __version__
 from wzbench.errors import InputError
 from wzbench.provenance import resume_conflict
 from wzbench.runner import b2d
-from wzbench.runner import scoring as S
+from wzbench.runner import scoring
 from wzbench.scenarios.layout_io import atomic_write_text
 
 RESULTS = "results.json"
@@ -90,7 +90,7 @@ class ResultsStore:
     # ------------------------------------------------------------------------------------------------- state
     def done_keys(self) -> set[str]:
         """Routes that need no (re-)run: everything recorded except `Simulation crashed`."""
-        return {k for k, r in self.records.items() if not S.is_crashed(r)}
+        return {k for k, r in self.records.items() if not scoring.is_crashed(r)}
 
     def ordered(self) -> list[dict]:
         return [self.records[s["route_id"]] for s in self.schedule if s["route_id"] in self.records]
@@ -112,15 +112,15 @@ class ResultsStore:
         records = self.ordered()
         total = len(self.schedule)
         complete = len(records) == total
-        status = S.entry_status(records, total)
-        g = S.global_record(records, total) if complete else {}
+        status = scoring.entry_status(records, total)
+        g = scoring.global_record(records, total) if complete else {}
         doc = {
             "_checkpoint": {"global_record": g, "progress": [len(records), total], "records": records},
             "entry_status": status,
-            "eligible": S.ELIGIBLE[status],
+            "eligible": scoring.ELIGIBLE[status],
             "sensors": self.sensors,
-            "values": S.leaderboard_values(g) if complete else [],
-            "labels": list(S.LABELS) if complete else [],
+            "values": scoring.leaderboard_values(g) if complete else [],
+            "labels": list(scoring.LABELS) if complete else [],
             "protocol": PROTOCOL,
             "wzbench_version": __version__,
         }
@@ -129,7 +129,7 @@ class ResultsStore:
 
     def summary_json(self) -> dict:
         out = {"protocol": PROTOCOL, "agent": self.header.get("agent"), "track": self.header.get("track")}
-        out.update(S.summary(self.ordered(), self.schedule))
+        out.update(scoring.summary(self.ordered(), self.schedule))
         out.update(b2d_summary(self.ordered()))
         if self.header.get("provenance"):
             out["provenance"] = self.header["provenance"]
@@ -171,7 +171,7 @@ def _csv_value(rec: dict, col: str):
     wz = rec.get("work_zone") or {}
     inf = rec["infractions"]
     if col == "route_id":
-        return S.parse_route_key(rec["route_id"])[0]
+        return scoring.parse_route_key(rec["route_id"])[0]
     if col == "town":
         return rec["town_name"]
     if col == "weather":
@@ -183,9 +183,9 @@ def _csv_value(rec: dict, col: str):
     if col == "infraction_penalty":
         return rec["scores"]["score_penalty"]
     if col == "success":
-        return int(S.is_success(rec))
+        return int(scoring.is_success(rec))
     if col == "perfect":
-        return int(S.is_perfect(rec))
+        return int(scoring.is_perfect(rec))
     if col.startswith("collisions_"):
         return len(inf[col])
     if col == "device_strikes":
@@ -225,7 +225,7 @@ def format_table(summary: dict) -> str:
                      f"{rep['driving_score_spread']:.2f} (each: "
                      f"{', '.join(f'{v:.2f}' for v in rep['driving_score_by_repetition'])}); per route std "
                      f"{rep['route_std_mean']:.2f} on average, {rep['routes_with_range_over_10']} routes range over 10 DS")
-    for name, _field in S.BREAKDOWNS:
+    for name, _field in scoring.BREAKDOWNS:
         groups = summary.get(f"by_{name}", {})
         if not groups:
             continue

@@ -13,7 +13,7 @@ import numpy as np
 
 from wzbench.geometry import as_points, cumulative_length
 from wzbench.scenarios import model as M
-from wzbench.speed_limits import reference_stations, speed_limits, zone_mask, zone_span  # noqa: F401 (this module's API)
+from wzbench.speed_limits import reference_stations, speed_limits, zone_mask, zone_span  # noqa: F401 (its API)
 
 OUT_OF_LANE_MARGIN = 0.5  # m beyond half the lane width (CARLA's allowed out distance)
 WRONG_WAY_DEG = 120.0  # yaw difference to the lane direction that counts as driving against it

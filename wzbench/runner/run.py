@@ -19,7 +19,7 @@ from wzbench.api.config import parse_agent_config
 from wzbench.api.registry import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
-from wzbench.runner import scoring as S
+from wzbench.runner import scoring
 from wzbench.runner.episode import RouteTask
 from wzbench.runner.executor import InProcessExecutor, LocalPoolExecutor, RayExecutor, Watchdog
 from wzbench.provenance import run_provenance
@@ -186,7 +186,7 @@ def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict], pro
     progress = _Progress(len(todo), o.progress)
 
     def on_done(task: RouteTask, record: dict, info: dict):
-        if S.is_crashed(record) and task.attempt <= MAX_RERUNS:
+        if scoring.is_crashed(record) and task.attempt <= MAX_RERUNS:
             progress.line(f"{task.key:<26} {record['status']} ({record.get('fault', '')}); "
                           f"re-running with the same seed ({task.attempt + 1}/{MAX_RERUNS + 1})")
             return dataclasses.replace(task, attempt=task.attempt + 1)

@@ -1,4 +1,4 @@
-"""Scores, statuses and records exactly as Bench2Drive writes them (spec/closed-loop-metrics.md sec. 3-5).
+"""Scores, statuses and records exactly as Bench2Drive writes them (docs/running.md).
 
 Pure functions over plain dicts: a route record is built once per route from the criteria's outcome; the global
 record, the 15 leaderboard values and the wzbench summary are recomputed from all records whenever the results

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from wzbench.sensors import semantic as S
+from wzbench.sensors import semantic
 
 TILE = 25.0  # m per cell side
 RES = 0.04  # m per map pixel (markings are 0.12-0.15 m wide)
@@ -49,7 +49,7 @@ class GroundTagMap:
         c1 = np.floor((xy + rad[:, None] + 0.5) / self.tile).astype(int) - lo
         for (i0, j0), (i1, j1) in zip(c0, c1):  # each cell bounding a chunk's circle (a conservative square)
             self.grid[i0:i1 + 1, j0:j1 + 1] = -1
-        self.pool = np.full((8, self.px, self.px), S.OFFROAD, dtype=np.uint8)
+        self.pool = np.full((8, self.px, self.px), semantic.OFFROAD, dtype=np.uint8)
         self.used = 1
         self.inv_res = 1.0 / self.res
 
@@ -70,7 +70,7 @@ class GroundTagMap:
         ctx = self.ctx
         self.fbo.use()
         ctx.viewport = (0, 0, self.px, self.px)
-        self.fbo.clear(S.OFFROAD / 255.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.fbo.clear(semantic.OFFROAD / 255.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.disable(ctx.CULL_FACE | ctx.BLEND)
         reach = self.tile * math.sqrt(0.5) + 0.5
         self.gpu.draw_ground(self.prog, lambda xy, rad: np.hypot(xy[:, 0] - cx, xy[:, 1] - cy) < rad + reach)

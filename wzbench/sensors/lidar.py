@@ -16,14 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from wzbench.sensors import rig
-from wzbench.sensors import semantic as S
+from wzbench.sensors import semantic
 from wzbench.sensors.gl import context, set_viewports
 from wzbench.sensors.groundmap import GroundTagMap
 from wzbench.sensors.weather import Lighting, lighting
 
 ATMOSPHERE = 0.004  # intensity attenuation 1/m (CARLA's atmosphere_attenuation_rate default)
 GROUND_REFL = np.full(256, 0.12, dtype=np.float32)  # reflectivity by ground tag: asphalt, grass 0.12 ...
-GROUND_REFL[S.MARKING] = 0.6  # ... lane markings 0.6
+GROUND_REFL[semantic.MARKING] = 0.6  # ... lane markings 0.6
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from wzbench.sensors import semantic as S  # noqa: E402
+from wzbench.sensors import semantic  # noqa: E402
 
 DPI = 110
 GROUND_M = 0.15  # returns lower than this count as ground in the height view
@@ -32,9 +32,9 @@ def bev_picture(points: np.ndarray, tags: np.ndarray | None, path: str | Path, c
         t = np.asarray(tags)[keep]
         for tag in np.unique(t):
             m = t == tag
-            ground = int(tag) in (S.ROAD, S.SHOULDER, S.OFFROAD, S.MARKING)
-            ax.scatter(pts[m, 1], pts[m, 0], s=1.0 if ground else 4.0, c=[S.PALETTE[int(tag)] / 255.0], linewidths=0,
-                       label=f"{S.NAMES.get(int(tag), tag)} ({int(m.sum())})")
+            ground = int(tag) in (semantic.ROAD, semantic.SHOULDER, semantic.OFFROAD, semantic.MARKING)
+            ax.scatter(pts[m, 1], pts[m, 0], s=1.0 if ground else 4.0, c=[semantic.PALETTE[int(tag)] / 255.0],
+                       linewidths=0, label=f"{semantic.NAMES.get(int(tag), tag)} ({int(m.sum())})")
         ax.legend(loc="upper right", fontsize=7, markerscale=6, framealpha=0.8)
         title = "LiDAR bird's-eye view, semantic tag"
     else:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from wzbench.scenarios.model import DEVICE_SIZES
-from wzbench.sensors import semantic as S
+from wzbench.sensors import semantic
 
 # material codes (kept in step with shaders.py)
 DIFFUSE, RETRO, STRIPE, MESH, GLASS, ASPHALT, MARKING, GRASS, LAMP, BODY, ALT, CONCRETE = range(12)
@@ -98,7 +98,7 @@ class MeshBuilder:
 # ------------------------------------------------------------------------------------------------ devices
 def traffic_cone() -> np.ndarray:
     h, w, _ = DEVICE_SIZES["traffic_cone"]
-    b = MeshBuilder(S.DEVICE_IDS["traffic_cone"])
+    b = MeshBuilder(semantic.DEVICE_IDS["traffic_cone"])
     b.box((0, 0, 0.015), (w, w, 0.03), BLACK)
     r0, r1, z0 = 0.16, 0.035, 0.03
 
@@ -113,7 +113,7 @@ def traffic_cone() -> np.ndarray:
 
 def drum() -> np.ndarray:
     h, w, _ = DEVICE_SIZES["drum"]
-    b = MeshBuilder(S.DEVICE_IDS["drum"])
+    b = MeshBuilder(semantic.DEVICE_IDS["drum"])
     b.rings([(0.0, w / 2, BLACK, DIFFUSE), (0.06, w / 2, BLACK, DIFFUSE)], sides=12, cap=False)
     zs = [0.06, 0.2, 0.35, 0.5, 0.65, 0.8, 0.95, h]
     cols = [(ORANGE, DIFFUSE), (ORANGE, DIFFUSE), (WHITE, RETRO), (ORANGE, RETRO), (WHITE, RETRO), (ORANGE, DIFFUSE),
@@ -124,7 +124,7 @@ def drum() -> np.ndarray:
 
 def type3_barricade() -> np.ndarray:
     h, w, ln = DEVICE_SIZES["type3_barricade"]
-    b = MeshBuilder(S.DEVICE_IDS["type3_barricade"])
+    b = MeshBuilder(semantic.DEVICE_IDS["type3_barricade"])
     for zc in (h - 0.12, h - 0.52, h - 0.92):
         b.box((0, 0, zc), (ln, 0.04, 0.2), ORANGE, STRIPE, bottom=True)
     for x in (-0.42 * ln, 0.42 * ln):
@@ -135,7 +135,7 @@ def type3_barricade() -> np.ndarray:
 
 def fence_panel() -> np.ndarray:
     h, w, ln = DEVICE_SIZES["fence_panel"]
-    b = MeshBuilder(S.DEVICE_IDS["fence_panel"])
+    b = MeshBuilder(semantic.DEVICE_IDS["fence_panel"])
     z0 = 0.12
     b.box((0, 0, (z0 + h) / 2), (ln - 0.08, 0.02, h - z0), METAL, MESH)
     for x in (-ln / 2 + 0.02, ln / 2 - 0.02):
@@ -149,7 +149,7 @@ def fence_panel() -> np.ndarray:
 
 def movable_barrier() -> np.ndarray:
     h, w, ln = DEVICE_SIZES["movable_barrier"]
-    b = MeshBuilder(S.DEVICE_IDS["movable_barrier"])
+    b = MeshBuilder(semantic.DEVICE_IDS["movable_barrier"])
     prof = [(-w / 2, 0.0), (w / 2, 0.0), (0.16, h), (-0.16, h)]
     b.prism_x(prof, -ln / 2 + 0.02, ln / 2 - 0.02, ORANGE, ALT)
     for side in (-1, 1):  # a white retroreflective strip on both faces
@@ -161,7 +161,7 @@ def movable_barrier() -> np.ndarray:
 
 def vertical_panel() -> np.ndarray:
     h, w, _ = DEVICE_SIZES["vertical_panel"]
-    b = MeshBuilder(S.DEVICE_IDS["vertical_panel"])
+    b = MeshBuilder(semantic.DEVICE_IDS["vertical_panel"])
     b.box((0, 0, 0.025), (w, w, 0.05), BLACK)
     b.box((0, 0, 0.25), (0.05, 0.05, 0.4), BLACK)
     b.box((0, 0, 0.7), (0.05, 0.3, 0.6), ORANGE, STRIPE)
@@ -171,7 +171,7 @@ def vertical_panel() -> np.ndarray:
 def _concrete(name: str, half_widths: list[tuple[float, float]]) -> np.ndarray:
     """Symmetric concrete barrier from (half width, z) break points, bottom to top."""
     h, w, ln = DEVICE_SIZES[name]
-    b = MeshBuilder(S.DEVICE_IDS[name])
+    b = MeshBuilder(semantic.DEVICE_IDS[name])
     right = [(hw, z) for hw, z in half_widths]
     prof = [(hw, z) for hw, z in right] + [(-hw, z) for hw, z in reversed(right)]
     b.prism_x(prof, -ln / 2 + 0.01, ln / 2 - 0.01, CONCRETE_COL, CONCRETE)
@@ -215,7 +215,7 @@ PROP_SIZES = {"car": (4.6, 1.9, 1.5), "parked_car": (4.6, 1.9, 1.5), "work_vehic
               "worker": (0.6, 0.6, 1.8), "sign": (0.3, 1.2, 2.1)}
 
 
-def car(sem: int = S.VEHICLE) -> np.ndarray:
+def car(sem: int = semantic.VEHICLE) -> np.ndarray:
     ln, w, h = PROP_SIZES["car"]
     b = MeshBuilder(sem)
     b.box((0, 0, 0.45), (ln, w, 0.6), WHITE, BODY, bottom=True)
@@ -233,7 +233,7 @@ def car(sem: int = S.VEHICLE) -> np.ndarray:
 
 def work_vehicle() -> np.ndarray:
     ln, w, h = PROP_SIZES["work_vehicle"]
-    b = MeshBuilder(S.VEHICLE)
+    b = MeshBuilder(semantic.VEHICLE)
     b.box((ln / 2 - 1.0, 0, 1.35), (2.0, w, 1.9), (0.95, 0.95, 0.92), bottom=True)  # cab
     b.box((ln / 2 - 0.05, 0, 1.75), (0.1, w - 0.3, 0.7), (0.08, 0.1, 0.12), GLASS)
     b.box((-1.0, 0, 1.1), (ln - 2.2, w, 1.4), YELLOW, bottom=True)  # body
@@ -247,7 +247,7 @@ def work_vehicle() -> np.ndarray:
 
 
 def worker() -> np.ndarray:
-    b = MeshBuilder(S.WORKER)
+    b = MeshBuilder(semantic.WORKER)
     pants = (0.12, 0.14, 0.3)
     vest = (0.75, 0.95, 0.1)
     b.box((0, -0.1, 0.42), (0.16, 0.14, 0.84), pants, bottom=True)
@@ -264,7 +264,7 @@ def worker() -> np.ndarray:
 
 def sign() -> np.ndarray:
     ln, w, h = PROP_SIZES["sign"]
-    b = MeshBuilder(S.SIGN)
+    b = MeshBuilder(semantic.SIGN)
     b.box((0, 0, 0.05), (0.25, w, 0.1), BLACK)
     b.box((0, 0, 0.55), (0.05, 0.05, 0.9), METAL)
     zc, r = h - w / 2, w / 2  # a diamond 1.2 m across, its top at the sign height

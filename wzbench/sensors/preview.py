@@ -10,7 +10,7 @@ import numpy as np
 
 from wzbench import geometry as G
 from wzbench.errors import InputError
-from wzbench.sensors import semantic as S
+from wzbench.sensors import semantic
 
 LAYOUT_DIR = Path("scenarios/layouts")
 
@@ -73,7 +73,8 @@ def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768
     out.mkdir(parents=True, exist_ok=True)
     cam, lid = data["front"], data["lidar"]
     files = {"camera.png": cam["rgb"][..., [2, 1, 0]], "depth.png": depth_png(cam["depth"]),
-             "semantic.png": S.colourise(cam["semantic"]), "lidar_raster.png": (lid["raster"] * 255).astype(np.uint8)}
+             "semantic.png": semantic.colourise(cam["semantic"]),
+             "lidar_raster.png": (lid["raster"] * 255).astype(np.uint8)}
     paths = []
     for name, img in files.items():
         p = out / name

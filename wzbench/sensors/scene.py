@@ -16,7 +16,7 @@ from wzbench import geometry as G
 from wzbench.scenarios import model as M
 from wzbench.scenarios.markings import PaintRule, runs
 from wzbench.sensors import meshes as MS
-from wzbench.sensors import semantic as S
+from wzbench.sensors import semantic
 
 INSTANCE_FLOATS = 10  # x, y, yaw, knocked, sx, sy, sz, tint, height, width
 ASPHALT_COL = (0.23, 0.23, 0.24)
@@ -86,7 +86,7 @@ def _dashed(pts, nrm, s, d0, d1, colour, mat, sem) -> np.ndarray:
 
 
 def _line(pts, nrm, s, offset: float, kind: str) -> np.ndarray:
-    mk, sem = MS.MARKING, S.MARKING
+    mk, sem = MS.MARKING, semantic.MARKING
     h = LINE_W / 2
     if kind == "solid_white":
         return _strip(pts, nrm, offset - h, offset + h, LINE_WHITE, mk, sem)
@@ -120,7 +120,7 @@ def _offroad(lo: np.ndarray, hi: np.ndarray, margin: float, colour) -> np.ndarra
     x0, x1 = np.concatenate([x0, fx0]), np.concatenate([x1, fx1])
     y0, y1 = np.concatenate([y0, fy0]), np.concatenate([y1, fy1])
     return _flat_tris(np.column_stack([x0, y0]), np.column_stack([x1, y0]), np.column_stack([x1, y1]),
-                      np.column_stack([x0, y1]), colour, MS.GRASS, S.OFFROAD)
+                      np.column_stack([x0, y1]), colour, MS.GRASS, semantic.OFFROAD)
 
 
 def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
@@ -140,9 +140,9 @@ def ground_geometry(layout: M.Layout, margin: float = 3000.0) -> np.ndarray:
         hw = ln.width / 2
         ov = LANE_OVERLAP  # neighbours overlap a little: no seams from independently simplified edges
         if ln.kind == "shoulder":
-            shoulders.append(_strip(pts, nrm, -hw - ov, hw + ov, SHOULDER_COL, MS.ASPHALT, S.SHOULDER))
+            shoulders.append(_strip(pts, nrm, -hw - ov, hw + ov, SHOULDER_COL, MS.ASPHALT, semantic.SHOULDER))
         else:
-            lanes.append(_strip(pts, nrm, -hw - ov, hw + ov, ASPHALT_COL, MS.ASPHALT, S.ROAD))
+            lanes.append(_strip(pts, nrm, -hw - ov, hw + ov, ASPHALT_COL, MS.ASPHALT, semantic.ROAD))
         # centred on the lane edge, so the lines of two lanes sharing a boundary coincide
         for side, kind in ((-1, ln.left_line), (1, ln.right_line)):
             off = side * hw
@@ -196,7 +196,7 @@ def ground_layers(layout: M.Layout) -> tuple[np.ndarray, list[tuple[int, int]], 
     g = ground_geometry(layout)
     sem = g[:, 10]
     spans, chunks, parts, start = [], [], [], 0
-    for ids in ((S.OFFROAD,), (S.SHOULDER,), (S.ROAD,), (S.MARKING,)):
+    for ids in ((semantic.OFFROAD,), (semantic.SHOULDER,), (semantic.ROAD,), (semantic.MARKING,)):
         n = 0
         while start + n < len(g) and sem[start + n] in ids:
             n += 1

@@ -2,7 +2,7 @@
 
 Closed-loop weathers: ``wzbench.scenarios.model.WEATHERS`` (clear_day, foggy_dusk, storm_night). Dataset
 conditions: :data:`DATASET_CONDITIONS`, day / dusk / night x no / medium / heavy rain with the paper's mapping
-(spec sensors-and-control.md sec. 2). Every number a shader or the LiDAR uses comes from :func:`lighting`.
+(docs/sensors.md, Weather and lighting). Every number a shader or the LiDAR uses comes from :func:`lighting`.
 """
 from __future__ import annotations
 

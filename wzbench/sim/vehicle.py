@@ -1,4 +1,4 @@
-"""Ego vehicle: kinematic bicycle with a documented throttle / brake powertrain (sensors-and-control.md sec. 4).
+"""Ego vehicle: kinematic bicycle with a documented throttle / brake powertrain (docs/sim.md).
 
 Reference point: the footprint centre, which sits at mid-wheelbase (rear axle 1.425 m behind, front axle
 1.425 m ahead). Steering: road-wheel angle delta = steer * 70 deg, applied at once (no steering lag);

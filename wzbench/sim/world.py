@@ -30,7 +30,7 @@ from wzbench.clock import DT
 from wzbench.control import Control
 from wzbench.errors import AgentFault, InputError
 from wzbench.scenarios import model as M
-from wzbench.sim import physics as P
+from wzbench.sim import physics
 from wzbench.sim import vehicle as V
 from wzbench.sim.grid import AllPairs, Grid
 from wzbench.sim.road import build_network, build_paths
@@ -192,7 +192,7 @@ class World:
         self._dyn_pos = {int(i): k for k, i in enumerate(self._dyn_idx)}
         self._rmax_fix = float(self._rad[self._fix_idx].max()) if len(self._fix_idx) else 0.0
         self._rmax_dyn = float(self._rad[self._dyn_idx].max()) if len(self._dyn_idx) else 0.0
-        self._phys = P.Physics(self._xy, self._yaw, self._len, self._wid, list(self._types), self._mob)
+        self._phys = physics.Physics(self._xy, self._yaw, self._len, self._wid, list(self._types), self._mob)
 
         # ---- ego
         sx, sy, syaw = layout.route.start[:3]
@@ -396,7 +396,7 @@ class World:
         self._phys.set_active(want, self._xy, self._yaw)
         if want:
             self.objects_version += 1
-            n_sub = min(P.MAX_SUBSTEPS, max(1, math.ceil(max_disp / P.SUBSTEP_MAX_DISP)))
+            n_sub = min(physics.MAX_SUBSTEPS, max(1, math.ceil(max_disp / physics.SUBSTEP_MAX_DISP)))
             hits = self._phys.step(DT, n_sub, [k[:7] for k in kin], EGO_KEY)
             self._phys.sync(DT, self._xy, self._yaw, self._vel, self._angvel, self._knocked, self._rad)
             for i in want:

@@ -19,7 +19,7 @@ from wzbench.scenarios.layout_io import load_layout
 from wzbench.scenarios.model import OBJECT_COLOURS
 from wzbench.site.replay import load_replay, place_infractions, recording_dir
 from wzbench.site.scene import layout_scene
-from wzbench.stats import paired as P
+from wzbench.stats import paired
 from wzbench.stats.compare import breakdowns, run_compare
 from wzbench.stats.load import ResultSet, align, load_result_dir
 
@@ -173,7 +173,7 @@ def _recorded_elsewhere(dirs) -> dict[tuple[str, str], tuple[Path, str | None]]:
 
 
 def build_site(run_dirs: list[str | Path], out: str | Path, layouts: str | Path = "scenarios/layouts",
-               resamples: int = P.DEFAULT_RESAMPLES, seed: int = 0, recordings=None) -> Path:
+               resamples: int = paired.DEFAULT_RESAMPLES, seed: int = 0, recordings=None) -> Path:
     """Write the site for `run_dirs` into `out`; returns the index.html path. `recordings`: other run folders
     whose recorded routes stand in for a run's unrecorded ones where the trajectory hashes are equal (the same
     drive, re-run with --videos)."""

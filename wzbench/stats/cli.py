@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from wzbench.errors import InputError
-from wzbench.stats import paired as P
+from wzbench.stats import paired
 
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
@@ -18,7 +18,8 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("dirs", nargs="+", metavar="DIR", help="result directories (results.json or routes.csv)")
     p.add_argument("--intersect", action="store_true",
                    help="compare only the routes all runs have (reports how many were dropped)")
-    p.add_argument("--resamples", type=int, default=P.DEFAULT_RESAMPLES, help="bootstrap resamples (default 10000)")
+    p.add_argument("--resamples", type=int, default=paired.DEFAULT_RESAMPLES,
+                   help="bootstrap resamples (default 10000)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--out", default=None, help="output directory (default results/compare_<a>_vs_<b>)")
     p.add_argument("--layouts", default="scenarios/layouts", help="layout files for the heat map")
@@ -27,7 +28,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def compare_dirs(dirs, out, intersect=False, resamples=P.DEFAULT_RESAMPLES, seed=0, layouts="scenarios/layouts",
+def compare_dirs(dirs, out, intersect=False, resamples=paired.DEFAULT_RESAMPLES, seed=0, layouts="scenarios/layouts",
                  plots=True) -> dict:
     from wzbench.stats.compare import run_compare, to_markdown, write_json
     from wzbench.stats.load import align, load_result_dir

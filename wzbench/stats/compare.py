@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wzbench.stats import paired as P
+from wzbench.stats import paired
 from wzbench.stats.load import Alignment, ResultSet
 
 METRICS = (("DS", "ds"), ("RC", "rc"), ("IP", "ip"))
@@ -37,7 +37,7 @@ def route_means(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def block_summary(t: pd.DataFrame) -> dict:
-    """Aggregate block of one run over the given rows (routes x repetitions), spec metrics sec. 4."""
+    """Aggregate block of one run over the given rows (routes x repetitions), docs/running.md."""
     n = len(t)
     km = float(t["km_driven"].sum()) if t["km_driven"].notna().all() else float("nan")
     km_eff = max(km, 0.001) if not math.isnan(km) else float("nan")
@@ -103,28 +103,28 @@ def compare_pair(a: ResultSet, b: ResultSet, keys: list[str], resamples: int, se
     samples = {}
     for label, col in METRICS:
         d = rb[col].to_numpy(float) - ra[col].to_numpy(float)
-        m = {"ttest": P.paired_ttest(ra[col], rb[col])}
+        m = {"ttest": paired.paired_ttest(ra[col], rb[col])}
         for bname, bcol in BLOCKINGS:
             # the same seed for each blocking and metric: the layout resamples are shared across metrics
-            res = P.block_bootstrap(d, ra[bcol].to_numpy(), resamples, seed)
+            res = paired.block_bootstrap(d, ra[bcol].to_numpy(), resamples, seed)
             samples[(label, bname)] = res.pop("samples")
             m[f"bootstrap_{bname}"] = res
         out["metrics"][label] = m
     d = rb["ds"].to_numpy(float) - ra["ds"].to_numpy(float)
-    labels, means = P.per_block_means(d, ra["layout_id"].to_numpy())
+    labels, means = paired.per_block_means(d, ra["layout_id"].to_numpy())
     out["per_layout_dDS"] = {str(k): round(float(v), 4) for k, v in zip(labels, means)}
     groups = {}
     for name, col in GROUPS:
         g = {}
         for val, idx in ra.groupby(col, sort=True).groups.items():
-            tt = P.paired_ttest(ra.loc[idx, "ds"], rb.loc[idx, "ds"])
+            tt = paired.paired_ttest(ra.loc[idx, "ds"], rb.loc[idx, "ds"])
             g[str(val)] = {"routes": tt["n"], "dDS": _r(tt["mean_diff"]), "p": _r(tt["p"], 4)}
         groups[name] = g
     out["dDS_by_group"] = groups
     return out, samples
 
 
-def run_compare(al: Alignment, resamples: int = P.DEFAULT_RESAMPLES, seed: int = 0) -> tuple[dict, dict]:
+def run_compare(al: Alignment, resamples: int = paired.DEFAULT_RESAMPLES, seed: int = 0) -> tuple[dict, dict]:
     """Everything compare.json holds, plus the bootstrap samples per comparison (for the plots)."""
     base = al.runs[0]
     doc = {

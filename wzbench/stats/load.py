@@ -203,7 +203,7 @@ def load_result_dir(path: str | Path) -> ResultSet:
     if not rows:
         raise InputError(str(source), "_checkpoint.records" if source == rj else "<rows>", "no route records")
     table = pd.DataFrame(rows, columns=list(COLUMNS))
-    table.loc[table["crashed"], ["ds", "rc"]] = 0.0  # harness faults count as 0 (metrics spec sec. 4)
+    table.loc[table["crashed"], ["ds", "rc"]] = 0.0  # harness faults count as 0 (docs/running.md)
     dup = table["key"][table["key"].duplicated()]
     if len(dup):
         raise InputError(str(source), "route_id", f"{dup.iloc[0]} is recorded twice")

@@ -1,4 +1,4 @@
-"""wzbench.wave: WAVE-style dataset generation in the paper's annotation schema (bfpp.md sec. 1).
+"""wzbench.wave: WAVE-style dataset generation in the paper's annotation schema (docs/dataset.md).
 
     schema    constants (9 conditions, boundary types, ranges), cubic fit / eval, schema validation
     camera    pinhole model of the front camera, analytic ray-box occlusion

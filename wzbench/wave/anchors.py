@@ -1,4 +1,4 @@
-"""The 38 BF++ forward anchors over 1.5-100 m and the per-entity anchor targets (bfpp.md sec. 2).
+"""The 38 BF++ forward anchors over 1.5-100 m and the per-entity anchor targets (docs/bfpp.md).
 
 Spacing is the one agents/bfpp/model.py uses (quadratic, denser near the vehicle):
 x_k = 1.5 + 98.5 (0.35 t + 0.65 t^2), t = k / 37. Targets per curve: `y` (38) lateral offsets of the cubic at

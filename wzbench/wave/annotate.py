@@ -1,4 +1,4 @@
-"""Frame annotations in the paper's schema from a layout and an ego pose (bfpp.md sec. 1).
+"""Frame annotations in the paper's schema from a layout and an ego pose (docs/dataset.md).
 
 `SceneGeometry.from_layout(layout)` precomputes, in the world frame: lane boundaries (lane centre polylines
 offset by half their width, painted lines only: none across an overlapping lane (scenarios.markings), shared
@@ -321,7 +321,7 @@ def _trajectory_curves(scene: SceneGeometry, pose, option_id: str):
 def annotate(scene: SceneGeometry, pose, camera: Camera, option_id: str, *, depth: np.ndarray | None = None,
              traffic_boxes: np.ndarray | None = None, metadata: dict | None = None, image_name: str = "",
              anchors: bool = True) -> dict:
-    """The frame's annotation dict (schema of bfpp.md sec. 1, plus wzbench's extension keys).
+    """The frame's annotation dict (schema of docs/dataset.md, plus wzbench's extension keys).
 
     pose: (x, y, yaw_rad) of the ego reference point in the world; depth: the camera's z-depth image (m) for
     the occlusion filter (None: analytic ray cast against the boxes); traffic_boxes: (T, 6) extra occluders.

@@ -1,4 +1,4 @@
-"""Pinhole model of the front camera (sensors-and-control.md sec. 1) and an analytic occlusion ray cast.
+"""Pinhole model of the front camera (docs/sensors.md) and an analytic occlusion ray cast.
 
 Vehicle frame: x forward, y right, z up, origin at the ego reference point (footprint centre) on the ground.
 Mount (1.6, 0, 1.7) m, pitch -15 deg (down), 90 deg horizontal FOV; fx = fy = W / (2 tan(fov/2)), cx = W/2,

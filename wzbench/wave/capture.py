@@ -1,4 +1,4 @@
-"""Camera + LiDAR capture for the dataset through wzbench.sensors (the paper's rig, sensors-and-control.md).
+"""Camera + LiDAR capture for the dataset through wzbench.sensors (the paper's rig, docs/sensors.md).
 
 `SensorRig(layout, weather, width, height, seed).capture((x, y, yaw), frame)` -> dict with `rgb` (H, W, 3)
 uint8, `depth` (H, W) float32 planar z-depth (m), and, when the sensor suite provides a LiDAR, `lidar` (N, 4)

@@ -7,7 +7,7 @@ import sys
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
-from wzbench.wave import schema as S
+from wzbench.wave import schema
 
 
 def _list_arg(value: str, allowed: tuple[str, ...], name: str) -> tuple[str, ...]:
@@ -35,7 +35,7 @@ def _resolution(value: str) -> tuple[int, int]:
 def _add_frame_args(p: argparse.ArgumentParser) -> None:
     """The arguments `wave generate` and `wave dagger` share (which layouts, conditions, camera, output)."""
     p.add_argument("--towns", default="town01,town10", help="comma list or all (default town01,town10)")
-    p.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(S.CONDITIONS)})")
+    p.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(schema.CONDITIONS)})")
     p.add_argument("--devices", default="all", help="main device types, comma list or all")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
@@ -134,7 +134,7 @@ def _gen_config(args, replays: int = 1):
     if not args.frame_dt > 0:
         raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
     cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
-                    conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
+                    conditions=_list_arg(args.conditions, schema.CONDITIONS, "--conditions"),
                     devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
                     layouts_per_town=args.layouts_per_town, replays=replays, seed=args.seed, width=w, height=h,
                     frame_dt=args.frame_dt, sensors=not args.no_sensors)
@@ -198,7 +198,7 @@ def cmd_check(args) -> int:
     for f in files:
         if f.name in ("manifest.json", "splits.json"):
             continue
-        probs = S.validate_annotation(json.loads(f.read_text()), str(f))
+        probs = schema.validate_annotation(json.loads(f.read_text()), str(f))
         for pr in probs[:3]:
             print(pr)
         bad += bool(probs)

@@ -36,7 +36,7 @@ from wzbench.api.config import parse_agent_config
 from wzbench.clock import DT
 from wzbench.scenarios import model as M
 from wzbench.wave import generate as GEN
-from wzbench.wave import schema as S
+from wzbench.wave import schema
 from wzbench.wave.replay import END_MARGIN, Pose
 
 STUCK_SPEED = 0.3  # m/s
@@ -60,7 +60,7 @@ class RolloutConfig:
 
 def sim_weather(condition: str) -> str:
     """The benchmark weather id for a dataset condition (by its time of day)."""
-    return SIM_WEATHER[S.split_condition(condition)[0]]
+    return SIM_WEATHER[schema.split_condition(condition)[0]]
 
 
 def build_plan(cfg: GEN.GenConfig, rc: RolloutConfig) -> list[GEN.Sequence]:
@@ -158,8 +158,8 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
 
 def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
     """What decides a rollout's poses besides its seed: the agent, its weights files named by WZBENCH_*_WEIGHTS
-    (sha256) or by its --agent-config (the config and its weights' sha256), the rollout rules and the frame rate. A folder's rollouts must all share it. Files an agent
-    loads by itself (a registry agent's shipped weights) are not part of it: each rollout file records them
+    (sha256) or by its --agent-config (the config and its weights' sha256), the rollout rules and the frame
+    rate. A folder's rollouts must all share it. Files an agent loads by itself (a registry agent's shipped weights) are not part of it: each rollout file records them
     (`provenance`, with their sha256), so check those before extending a folder after the weights changed."""
     import os
 

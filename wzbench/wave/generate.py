@@ -31,7 +31,7 @@ import numpy as np
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
-from wzbench.wave import schema as S
+from wzbench.wave import schema
 
 TRAIN_SEED_BASE = 7000
 ID_TOWNS = ("town01", "town10")
@@ -72,7 +72,7 @@ class Sequence:
 @dataclass(frozen=True)
 class GenConfig:
     towns: tuple[str, ...] = ID_TOWNS
-    conditions: tuple[str, ...] = S.CONDITIONS
+    conditions: tuple[str, ...] = schema.CONDITIONS
     devices: tuple[str, ...] = M.DEVICE_TYPES
     layouts_per_town: int = 24
     replays: int = 3
@@ -223,7 +223,7 @@ class SequenceWorker:
 
             if self._rig is not None:
                 self._rig.close()
-            self._rig = SensorRig(self._layout, S.condition_weather(seq.condition), self.cfg.width,
+            self._rig = SensorRig(self._layout, schema.condition_weather(seq.condition), self.cfg.width,
                                   self.cfg.height, seed=seq.seed)
             self._rig_key = (seq.layout_key, seq.condition)
 
@@ -247,7 +247,7 @@ class SequenceWorker:
         from wzbench.wave.annotate import annotate
 
         lay = self._layout
-        time_of_day, rain = S.split_condition(seq.condition)
+        time_of_day, rain = schema.split_condition(seq.condition)
         records = []
         for i in todo:
             pose = poses[i]
@@ -285,7 +285,7 @@ class SequenceWorker:
 
 def _record(doc: dict) -> dict:
     md = doc["metadata"]
-    n_traj = sum(b["boundary_type"] == S.TRAJECTORY for b in doc["boundaries"])
+    n_traj = sum(b["boundary_type"] == schema.TRAJECTORY for b in doc["boundaries"])
     return {"town": md["town"], "condition": md["condition"], "device": md["Work_zone_object"], "split": md["split"],
             "family": md["family"], "multi": n_traj >= 2}
 

@@ -1,4 +1,4 @@
-"""The paper's per-frame annotation schema (bfpp.md sec. 1) and its constants.
+"""The paper's per-frame annotation schema (docs/dataset.md) and its constants.
 
 One JSON per frame::
 
@@ -33,10 +33,10 @@ BOUNDARY_TYPES = (LANE, WORKZONE, TRAJECTORY)
 TIMES = ("day", "dusk", "night")
 RAINS = ("no_rain", "medium_rain", "heavy_rain")
 CONDITIONS = tuple(f"{t}_{r}" for t in TIMES for r in RAINS)  # the dataset's 9 conditions
-# annotation ranges (bfpp.md sec. 1): forward range (m) and |y| limit (m) per entity type
+# annotation ranges (docs/dataset.md): forward range (m) and |y| limit (m) per entity type
 RANGES = {LANE: (0.0, 72.0, 15.0), WORKZONE: (0.0, 92.0, 35.0), TRAJECTORY: (0.0, 30.0, 35.0)}
 
-# CARLA WeatherParameters of the data generator (sensors-and-control.md sec. 2)
+# CARLA WeatherParameters of the data generator (docs/sensors.md, Weather and lighting)
 _SUN = {"day": 45.0, "dusk": 10.0, "night": -25.0}
 _RAIN = {  # precipitation, deposits, wetness, cloudiness
     "no_rain": (0.0, 0.0, 0.0, 10.0),
