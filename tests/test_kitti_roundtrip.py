@@ -9,12 +9,12 @@ import pytest
 
 import torch  # noqa: E402  (a hard dependency: never skip)
 
-from wzbench.wave.camera import Camera  # noqa: E402
+from wzbench.wave.camera import PinholeCamera  # noqa: E402
 from wzbench.wave.kitti import (KittiDataset, calib_for_camera, camera_pose_from_calib, export_kitti,  # noqa: E402
                                 kitti_root, project_velo, raster_from_calib, read_calib, write_calib)
 
 W, H = 96, 54
-CAM = Camera(width=W, height=H)
+CAM = PinholeCamera(width=W, height=H)
 # vehicle-frame test points: ground points and two posts
 POINTS_VEH = np.array([[6.0, 0.0, 0.0], [10.0, -2.0, 0.0], [15.0, 3.0, 0.0], [25.0, 1.5, 0.8], [8.0, -1.2, 1.2]])
 

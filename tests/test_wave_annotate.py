@@ -10,11 +10,11 @@ from wzbench import geometry as G
 from wzbench.wave import schema as S
 from wzbench.wave.anchors import ANCHORS_X, N_ANCHORS, targets_from_annotation
 from wzbench.wave.annotate import SceneGeometry, Visibility, annotate, to_ego
-from wzbench.wave.camera import Camera
+from wzbench.wave.camera import PinholeCamera
 from wzbench.wave.generate import training_layout
 from wzbench.wave.replay import LATERAL_MAX, replay_poses
 
-CAM = Camera(192, 108)
+CAM = PinholeCamera(192, 108)
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +94,7 @@ def test_visibility_own_device_is_not_an_occluder():
     assert hidden_ground[0] and not hidden_dev[0]
 
 
-def ground_depth(cam: Camera) -> np.ndarray:
+def ground_depth(cam: PinholeCamera) -> np.ndarray:
     """z-depth image of the flat ground (sky far away)."""
     f, r, u = cam.axes()
     vv, uu = np.mgrid[0:cam.height, 0:cam.width] + 0.5

@@ -139,11 +139,11 @@ class Recorder:
         self.camera = _find_camera(specs)
         self.pinhole = None
         if self.camera is not None:
-            from wzbench.wave.camera import Camera
+            from wzbench.wave.camera import PinholeCamera
 
             c = self.camera
-            self.pinhole = Camera(width=int(c.width), height=int(c.height), fov_deg=float(c.fov or 90.0),
-                                  x=c.x, y=c.y, z=c.z, pitch_deg=c.pitch)
+            self.pinhole = PinholeCamera(width=int(c.width), height=int(c.height), fov_deg=float(c.fov or 90.0),
+                                         x=c.x, y=c.y, z=c.z, pitch_deg=c.pitch)
         self.video: TopDownVideo | None = None
         try:
             self.video = TopDownVideo(self.root / f"{key}.mp4")

@@ -9,7 +9,7 @@ from wzbench.sensors import rig
 from wzbench.sensors.gl import context
 from wzbench.sensors.shaders import (FRAGMENT, GROUND_FRAGMENT, GROUND_VERTEX, SKY_FRAGMENT, SKY_VERTEX,
                                      VERTEX)
-from wzbench.sensors.weather import Lighting, lighting
+from wzbench.sensors.weather import Lighting, Weather, as_lighting
 
 NEAR, FAR = 0.3, 1000.0
 OUTPUTS = ("rgb", "depth", "semantic")
@@ -71,14 +71,15 @@ class Camera:
     (planar, along the optical axis; sky = 1000), "semantic": (H, W) uint8}; only the requested outputs are read."""
 
     def __init__(self, gpu_scene, width: int = 384, height: int = 216, fov: float = 90.0,
-                 mount=rig.DEFAULT_CAMERA_MOUNT, weather="clear_day", seed: int = 0, view_key: str = "cam"):
+                 mount=rig.DEFAULT_CAMERA_MOUNT, weather: Weather = "clear_day", seed: int = 0,
+                 view_key: str = "cam"):
         self.ctx = context()
         self.gpu = gpu_scene
         self.width, self.height, self.fov = int(width), int(height), float(fov)
         self.mount = rig.Mount.of(mount)
         self.k = rig.intrinsics(self.width, self.height, self.fov)
         self.proj = rig.projection(self.k, self.width, self.height, NEAR, FAR)
-        self.light = weather if isinstance(weather, Lighting) else lighting(weather)
+        self.light = as_lighting(weather)
         self.seed = int(seed)
         self.view_key = view_key
         ctx = self.ctx

@@ -19,7 +19,7 @@ from wzbench.sensors import rig
 from wzbench.sensors import semantic
 from wzbench.sensors.gl import context, set_viewports
 from wzbench.sensors.groundmap import GroundTagMap
-from wzbench.sensors.weather import Lighting, lighting
+from wzbench.sensors.weather import Weather, as_lighting
 
 ATMOSPHERE = 0.004  # intensity attenuation 1/m (CARLA's atmosphere_attenuation_rate default)
 GROUND_REFL = np.full(256, 0.12, dtype=np.float32)  # reflectivity by ground tag: asphalt, grass 0.12 ...
@@ -59,12 +59,13 @@ PRESETS = {"perception": LidarConfig(64, 10.0, -30.0, 100.0, 16384),
 
 class Lidar:
     def __init__(self, gpu_scene, config: LidarConfig = PRESETS["perception"], mount=rig.DEFAULT_LIDAR_MOUNT,
-                 weather="clear_day", seed: int = 0, view_key: str = "lidar", view_px: tuple[int, int] | None = None):
+                 weather: Weather = "clear_day", seed: int = 0, view_key: str = "lidar",
+                 view_px: tuple[int, int] | None = None):
         self.ctx = context()
         self.gpu = gpu_scene
         self.cfg = config
         self.mount = rig.Mount.of(mount)
-        self.light = weather if isinstance(weather, Lighting) else lighting(weather)
+        self.light = as_lighting(weather)
         self.seed = int(seed)
         self.view_key = view_key
         from wzbench.sensors.camera import programs

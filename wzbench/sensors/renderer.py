@@ -19,7 +19,7 @@ from wzbench.sensors.camera import OUTPUTS, Camera
 from wzbench.sensors.gl import context
 from wzbench.sensors.lidar import Lidar, LidarConfig, lidar_raster
 from wzbench.sensors.scene import GPUScene, Scene
-from wzbench.sensors.weather import lighting
+from wzbench.sensors.weather import Weather, as_lighting
 
 
 def _mount(spec: SensorSpec, default) -> rig.Mount:
@@ -28,12 +28,12 @@ def _mount(spec: SensorSpec, default) -> rig.Mount:
 
 
 class Renderer:
-    def __init__(self, specs, layout, weather="clear_day", seed: int = 0):
+    def __init__(self, specs, layout, weather: Weather = "clear_day", seed: int = 0):
         self.specs = [SensorSpec.from_any(s) for s in specs]
         self.ctx = context()
         self.scene = Scene(layout)
         self.gpu = GPUScene(self.ctx, self.scene)
-        self.light = lighting(weather)
+        self.light = as_lighting(weather)
         self.seed = int(seed)
         self.cameras: dict[str, tuple[Camera, tuple, SensorSpec]] = {}
         self.lidars: dict[str, tuple[Lidar, SensorSpec]] = {}

@@ -7,7 +7,9 @@ conditions: :data:`DATASET_CONDITIONS`, day / dusk / night x no / medium / heavy
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Union
 
 import numpy as np
 
@@ -85,7 +87,16 @@ class Lighting:
     lidar_jitter: float  # range noise sigma (m)
 
 
-def lighting(weather) -> Lighting:
+Weather = Union[str, Mapping[str, float], "Lighting"]  # what a `weather` argument may be, resolved by as_lighting
+
+
+def as_lighting(weather: Weather | None) -> Lighting:
+    """A weather id (closed-loop or dataset condition), CARLA parameters, or an already resolved Lighting."""
+    return weather if isinstance(weather, Lighting) else lighting(weather)
+
+
+def lighting(weather: str | Mapping[str, float] | None) -> Lighting:
+    """The lighting, fog, rain and LiDAR degradation of a weather id or CARLA-parameter dict."""
     p = weather_params(weather)
     alt = float(p["sun_altitude_angle"])
     az = math.radians(float(p["sun_azimuth_angle"]))

@@ -25,7 +25,7 @@ from wzbench import geometry as G
 from wzbench.scenarios import model as M
 from wzbench.scenarios.markings import PaintRule, runs as true_runs
 from wzbench.wave.anchors import ANCHORS_X, anchor_values
-from wzbench.wave.camera import Camera, ray_box_entry
+from wzbench.wave.camera import PinholeCamera, ray_box_entry
 from wzbench.wave.schema import LANE, RANGES, TRAJECTORY, WORKZONE, fit_cubic, make_boundary
 
 OCCLUSION_TOL = 0.25
@@ -182,7 +182,7 @@ class Visibility:
     depth is taken at that box's near face (what a renderer shows there).
     """
 
-    def __init__(self, camera: Camera, boxes_ego: np.ndarray, depth: np.ndarray | None = None,
+    def __init__(self, camera: PinholeCamera, boxes_ego: np.ndarray, depth: np.ndarray | None = None,
                  tol: float = OCCLUSION_TOL, max_range: float = 110.0):
         self.camera = camera
         self.depth = depth
@@ -318,7 +318,7 @@ def _trajectory_curves(scene: SceneGeometry, pose, option_id: str):
     return curves, main[1]
 
 
-def annotate(scene: SceneGeometry, pose, camera: Camera, option_id: str, *, depth: np.ndarray | None = None,
+def annotate(scene: SceneGeometry, pose, camera: PinholeCamera, option_id: str, *, depth: np.ndarray | None = None,
              traffic_boxes: np.ndarray | None = None, metadata: dict | None = None, image_name: str = "",
              anchors: bool = True) -> dict:
     """The frame's annotation dict (schema of docs/dataset.md, plus wzbench's extension keys).

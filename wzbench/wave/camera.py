@@ -18,7 +18,10 @@ CAMERA_FOV_DEG = 90.0
 
 
 @dataclass(frozen=True)
-class Camera:
+class PinholeCamera:
+    """The front camera as an analytic pinhole model (projection, rays) for annotations; the rendered camera that
+    produces images is wzbench.sensors.camera.Camera."""
+
     width: int = 192
     height: int = 108
     fov_deg: float = CAMERA_FOV_DEG

@@ -200,11 +200,11 @@ class SequenceWorker:
     source = ""  # metadata.source of the frames ("" = the seeded replays, written without the key)
 
     def __init__(self, cfg: GenConfig, out: Path):
-        from wzbench.wave.camera import Camera
+        from wzbench.wave.camera import PinholeCamera
 
         self.cfg = cfg
         self.out = out
-        self.camera = Camera(cfg.width, cfg.height)
+        self.camera = PinholeCamera(cfg.width, cfg.height)
         self._layout_key = None
         self._layout = None
         self._scene = None

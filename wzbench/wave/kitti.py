@@ -38,7 +38,7 @@ import torch
 from wzbench.errors import InputError
 from wzbench.scenarios.model import COMMANDS
 from wzbench.wave.anchors import targets_from_annotation
-from wzbench.wave.camera import Camera
+from wzbench.wave.camera import PinholeCamera
 from wzbench.wave.dataset import IMAGENET_MEAN, IMAGENET_STD, _load_rgb, hash_split
 
 LIDAR_MOUNT = (1.6, 0.0, 1.7)  # our LiDAR frame: x forward, y right, z up, level, at this vehicle position
@@ -55,7 +55,7 @@ def _h(m: np.ndarray) -> np.ndarray:
     return out
 
 
-def calib_for_camera(cam: Camera, lidar_mount=LIDAR_MOUNT) -> dict[str, np.ndarray]:
+def calib_for_camera(cam: PinholeCamera, lidar_mount=LIDAR_MOUNT) -> dict[str, np.ndarray]:
     """KITTI calibration of the WAVE camera and LiDAR: P2, R0_rect, Tr_velo_to_cam, Tr_velo_to_ego."""
     f, r, u = cam.axes()  # camera forward / right / up in the vehicle frame
     velo_to_veh = OURS_TO_VELO  # rotation velodyne -> vehicle (its own inverse)
@@ -167,12 +167,13 @@ def raster_from_calib(points: np.ndarray, calib: dict, width: int, height: int) 
 
 
 # ---------------------------------------------------------------------------------------------- export
-def _camera_of(doc: dict, image_size: tuple[int, int] | None) -> Camera:
+def _camera_of(doc: dict, image_size: tuple[int, int] | None) -> PinholeCamera:
     md = (doc.get("metadata") or {}).get("camera") or {}
     w = int(md.get("width", image_size[0] if image_size else 192))
     h = int(md.get("height", image_size[1] if image_size else 108))
-    return Camera(width=w, height=h, fov_deg=float(md.get("fov_deg", 90.0)), x=float(md.get("x", 1.6)),
-                  y=float(md.get("y", 0.0)), z=float(md.get("z", 1.7)), pitch_deg=float(md.get("pitch_deg", -15.0)))
+    return PinholeCamera(width=w, height=h, fov_deg=float(md.get("fov_deg", 90.0)), x=float(md.get("x", 1.6)),
+                         y=float(md.get("y", 0.0)), z=float(md.get("z", 1.7)),
+                         pitch_deg=float(md.get("pitch_deg", -15.0)))
 
 
 def _strip_anchors(doc: dict) -> dict:
@@ -223,8 +224,8 @@ def export_kitti(src: str | Path, out: str | Path, names: list[str] | None = Non
                 im.convert("RGB").save(out / "image_2" / f"{fid}.png")
         cam = _camera_of(doc, size)
         if (cam.width, cam.height) != tuple(size):
-            cam = Camera(width=size[0], height=size[1], fov_deg=cam.fov_deg, x=cam.x, y=cam.y, z=cam.z,
-                         pitch_deg=cam.pitch_deg)
+            cam = PinholeCamera(width=size[0], height=size[1], fov_deg=cam.fov_deg, x=cam.x, y=cam.y, z=cam.z,
+                                pitch_deg=cam.pitch_deg)
         write_calib(out / "calib" / f"{fid}.txt", calib_for_camera(cam))
         lp = src / "lidar" / f"{name}.npz"
         pts = np.load(lp)["points"].astype(np.float32) if lp.exists() else np.zeros((0, 4), np.float32)

@@ -11,19 +11,19 @@ from pathlib import Path
 
 import numpy as np
 
-from wzbench.wave.camera import Camera
+from wzbench.wave.camera import PinholeCamera
 from wzbench.wave.schema import LANE, TRAJECTORY, WORKZONE, poly_eval
 
 COLOURS = {TRAJECTORY: "#ff2020", WORKZONE: "#2080ff", LANE: "#ffd000"}
 
 
-def _camera_from(doc: dict, shape) -> Camera:
+def _camera_from(doc: dict, shape) -> PinholeCamera:
     cam = (doc.get("metadata") or {}).get("camera")
     if cam:
-        return Camera(int(cam["width"]), int(cam["height"]), float(cam["fov_deg"]), float(cam["x"]), float(cam["y"]),
-                      float(cam["z"]), float(cam["pitch_deg"]))
+        return PinholeCamera(int(cam["width"]), int(cam["height"]), float(cam["fov_deg"]), float(cam["x"]),
+                             float(cam["y"]), float(cam["z"]), float(cam["pitch_deg"]))
     h, w = shape[:2] if shape is not None else (108, 192)
-    return Camera(w, h)
+    return PinholeCamera(w, h)
 
 
 def render_overlay(doc: dict, image: np.ndarray | None, lidar: np.ndarray | None, out_path: str | Path,
