@@ -119,6 +119,50 @@ def test_no_private_name_is_imported_across_packages():
     assert not bad, "\n".join(bad)
 
 
+# the layers of README's architecture map, lowest first: a module may import its own layer and those below
+LAYERS = (
+    ("wzbench", "wzbench.errors", "wzbench.geometry", "wzbench.clock", "wzbench.pins", "wzbench.control",
+     "wzbench.sensor_rules", "wzbench.pinhole"),
+    ("wzbench.scenarios", "wzbench.speed_limits", "wzbench.provenance"),
+    ("wzbench.sim", "wzbench.lbcompat"),
+    ("wzbench.privileged",),
+    ("wzbench.api",),
+    ("wzbench.sensors",),
+    ("wzbench.runner",),
+    ("wzbench.stats", "wzbench.wave", "wzbench.envs"),
+    ("wzbench.site", "wzbench.openloop"),
+    ("wzbench.cli", "wzbench.__main__", "wzbench.agent"),
+    ("agents",),
+)
+
+
+def layer_of(name: str) -> int:
+    best = None
+    for i, layer in enumerate(LAYERS):
+        for prefix in layer:
+            if name == prefix or name.startswith(prefix + ".") and prefix != "wzbench":
+                if best is None or len(prefix) > best[1]:
+                    best = (i, len(prefix))
+    assert best is not None, f"{name} is in no layer of LAYERS"
+    return best[0]
+
+
+def upward_imports(edges: dict[str, set[str]]) -> list[str]:
+    return [f"{name} (layer {layer_of(name)}) imports {dep} (layer {layer_of(dep)})"
+            for name, deps in edges.items() for dep in deps if layer_of(dep) > layer_of(name)]
+
+
+def test_the_layer_check_finds_an_upward_import():
+    assert upward_imports({"wzbench.sim.world": {"wzbench.runner.episode"}, "wzbench.runner.run": {"wzbench.sim"}}) \
+        == ["wzbench.sim.world (layer 2) imports wzbench.runner.episode (layer 6)"]
+    assert layer_of("wzbench.api.sensors") == 4 and layer_of("wzbench") == 0 and layer_of("agents.bfpp.train") == 10
+
+
+def test_dependencies_point_one_way():
+    upward = upward_imports(graph())
+    assert not upward, "\n".join(upward)
+
+
 def test_nothing_inside_the_project_imports_the_old_agent_module():
     modules = project_modules()
     users = [f"{path.relative_to(ROOT)}:{line}" for name, path in modules.items() if name != "wzbench.agent"

@@ -9,7 +9,7 @@ import pytest
 
 import torch  # noqa: E402  (a hard dependency: never skip)
 
-from wzbench.wave.camera import PinholeCamera  # noqa: E402
+from wzbench.pinhole import PinholeCamera  # noqa: E402
 from wzbench.wave.kitti import (KittiDataset, calib_for_camera, camera_pose_from_calib, export_kitti,  # noqa: E402
                                 kitti_root, project_velo, raster_from_calib, read_calib, write_calib)
 

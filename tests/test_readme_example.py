@@ -58,3 +58,7 @@ def test_readme_agent_drives_two_routes(tmp_path):
         assert r["status"] in DRIVING, f"{key}: {r['status']} ({r['fault']})"
         assert r["scores"]["score_route"] > 50.0, f"{key}: the example drove {r['scores']['score_route']} % only"
         assert r["ticks"] > 100
+
+
+def test_readme_stays_a_users_guide_of_at_most_20k_characters():
+    assert len(README.read_bytes()) <= 20000, "README.md grew past 20,000 bytes: move detail to docs/"

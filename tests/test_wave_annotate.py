@@ -10,7 +10,7 @@ from wzbench import geometry as G
 from wzbench.wave import schema as S
 from wzbench.wave.anchors import ANCHORS_X, N_ANCHORS, targets_from_annotation
 from wzbench.wave.annotate import SceneGeometry, Visibility, annotate, to_ego
-from wzbench.wave.camera import PinholeCamera
+from wzbench.pinhole import PinholeCamera
 from wzbench.wave.generate import training_layout
 from wzbench.wave.replay import LATERAL_MAX, replay_poses
 

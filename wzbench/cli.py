@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     from wzbench.stats.cli import add_compare_parser
 
     add_compare_parser(sub)
-    from wzbench.stats.report import add_report_parser
+    from wzbench.site.cli import add_report_parser
 
     add_report_parser(sub)
     from wzbench.openloop.cli import add_parser as add_openloop

@@ -139,7 +139,7 @@ class Recorder:
         self.camera = _find_camera(specs)
         self.pinhole = None
         if self.camera is not None:
-            from wzbench.wave.camera import PinholeCamera
+            from wzbench.pinhole import PinholeCamera
 
             c = self.camera
             self.pinhole = PinholeCamera(width=int(c.width), height=int(c.height), fov_deg=float(c.fov or 90.0),

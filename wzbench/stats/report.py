@@ -1,5 +1,5 @@
-"""`wzbench report DIR...`: a leaderboard table (Markdown) over any number of run directories (`--html OUT`:
-the report site of wzbench.site instead).
+"""The leaderboard table (Markdown) of `wzbench report DIR...` over any number of run directories (the command
+line, with `--html OUT` for the report site, is wzbench.site.cli).
 
 Reads each run's `summary.json` (and `routes.csv` for the wall time per route); the mean is always over all
 scheduled routes, and the table says how many were missing or crashed. `--costs FILE` adds parameters and
@@ -107,39 +107,3 @@ def leaderboard_markdown(dirs: list[str | Path], costs: str | Path | None = None
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(r[c] for c in columns) + " |" for r in rows]
     return "\n".join(lines)
-
-
-def add_report_parser(subparsers) -> None:
-    p = subparsers.add_parser("report", help="leaderboard table (Markdown) over run directories; --html: a "
-                                             "self-contained site with route replays")
-    p.add_argument("dirs", nargs="+", metavar="DIR", help="run directories with summary.json")
-    p.add_argument("--out", default=None, help="also write the table to this file")
-    p.add_argument("--html", default=None, metavar="OUT", help="write the HTML report site into this folder "
-                   "(overview, comparison, a page per route; open OUT/index.html)")
-    p.add_argument("--layouts", default="scenarios/layouts", help="layout folder for the route maps (--html)")
-    p.add_argument("--resamples", type=int, default=10000, help="bootstrap resamples of the comparison (--html)")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed of the comparison (--html)")
-    p.add_argument("--recordings", nargs="+", default=None, metavar="RUN",
-                   help="runs recorded with --videos whose routes stand in for the unrecorded routes of the "
-                        "reported runs where the trajectory hashes are equal (--html)")
-    p.add_argument("--costs", default=None, metavar="JSON",
-                   help="parameters and ms per decision per agent (benchmarks/agent_latency.py --out)")
-    p.set_defaults(func=cmd_report)
-
-
-def cmd_report(args) -> int:
-    if args.html:
-        from wzbench.site import build_site
-
-        if args.resamples < 1:
-            raise InputError("--resamples", str(args.resamples), "must be a positive integer")
-        index = build_site(args.dirs, args.html, args.layouts, args.resamples, args.seed, args.recordings)
-        print(f"wrote the report site to {args.html} (open {index})")
-        return 0
-    text = leaderboard_markdown(args.dirs, args.costs)
-    print(text)
-    if args.out:
-        from wzbench.scenarios.layout_io import atomic_write_text
-
-        atomic_write_text(args.out, text + "\n")
-    return 0

@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from wzbench import geometry as G
+from wzbench.pinhole import PinholeCamera, ray_box_entry
 from wzbench.scenarios import model as M
 from wzbench.scenarios.markings import PaintRule, runs as true_runs
 from wzbench.wave.anchors import ANCHORS_X, anchor_values
-from wzbench.wave.camera import PinholeCamera, ray_box_entry
 from wzbench.wave.schema import LANE, RANGES, TRAJECTORY, WORKZONE, fit_cubic, make_boundary
 
 OCCLUSION_TOL = 0.25

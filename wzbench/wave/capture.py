@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from wzbench.errors import InputError
-from wzbench.wave.camera import PinholeCamera
+from wzbench.pinhole import PinholeCamera
 
 
 def check_sensors() -> None:

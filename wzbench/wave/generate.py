@@ -200,7 +200,7 @@ class SequenceWorker:
     source = ""  # metadata.source of the frames ("" = the seeded replays, written without the key)
 
     def __init__(self, cfg: GenConfig, out: Path):
-        from wzbench.wave.camera import PinholeCamera
+        from wzbench.pinhole import PinholeCamera
 
         self.cfg = cfg
         self.out = out

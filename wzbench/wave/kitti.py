@@ -36,9 +36,9 @@ import numpy as np
 import torch
 
 from wzbench.errors import InputError
+from wzbench.pinhole import PinholeCamera
 from wzbench.scenarios.model import COMMANDS
 from wzbench.wave.anchors import targets_from_annotation
-from wzbench.wave.camera import PinholeCamera
 from wzbench.wave.dataset import IMAGENET_MEAN, IMAGENET_STD, _load_rgb, hash_split
 
 LIDAR_MOUNT = (1.6, 0.0, 1.7)  # our LiDAR frame: x forward, y right, z up, level, at this vehicle position

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wzbench.wave.camera import PinholeCamera
+from wzbench.pinhole import PinholeCamera
 from wzbench.wave.schema import LANE, TRAJECTORY, WORKZONE, poly_eval
 
 COLOURS = {TRAJECTORY: "#ff2020", WORKZONE: "#2080ff", LANE: "#ffd000"}
