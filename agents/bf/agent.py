@@ -20,8 +20,8 @@ from agents.bf.train import load_model
 from agents.bfpp.agent import BFPPAgent
 from agents.onnx_backend import weights_provenance
 from agents.training import normalise
+from agents.weights_config import WeightsConfig
 from agents.control import BFPPController
-from wzbench.api.config import check_config_keys
 from wzbench.errors import InputError
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
@@ -43,22 +43,12 @@ class BFAgent(BFPPAgent):
     decision_hz = 10.0
     VARIANT = "distinct"
 
-    CONFIG_KEYS = ("weights",)
+    CONFIG_KEYS = ("weights",)  # one backend: eager torch (below)
     CONFIG_ENV = {"weights": "WZBENCH_BF_DISTINCT_WEIGHTS"}
 
     @classmethod
-    def from_config(cls, config: dict) -> "BFAgent":
-        return cls(weights=config.get("weights"))
-
-    @classmethod
-    def check_config(cls, config: dict) -> None:
-        """Before any route: only the key weights; the file exists."""
-        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
-        weights_file(cls.VARIANT, config.get("weights"))
-
-    @classmethod
-    def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(cls.VARIANT, config.get("weights"))]
+    def weights_path(cls, weights: str | None) -> Path:
+        return weights_file(cls.VARIANT, weights)
 
     def __init__(self, variant: str = "distinct", weights: str | None = None, threads: int = 1, **_):
         self.weights = weights_file(variant, weights)

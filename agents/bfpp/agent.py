@@ -21,9 +21,9 @@ from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.train import load_model
 from agents.training import normalise
-from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
+from agents.weights_config import WeightsConfig
+from agents.onnx_backend import onnx_model, weights_provenance
 from agents.control import BFPPController
-from wzbench.api.config import check_config_keys
 from wzbench.api.frames import gnss_to_xy, yaw_from_compass
 from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
 from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
@@ -45,27 +45,15 @@ def weights_file(variant: str, weights: str | None = None) -> Path:
     return path
 
 
-class BFPPAgent:
+class BFPPAgent(WeightsConfig):
     track = SENSORS
     decision_hz = 10.0
     VARIANT = "camera"
-    CONFIG_KEYS = ("weights", "backend")
     CONFIG_ENV = {"weights": "WZBENCH_BFPP_CAMERA_WEIGHTS", "backend": "WZBENCH_BACKEND"}
 
     @classmethod
-    def from_config(cls, config: dict) -> "BFPPAgent":
-        return cls(weights=config.get("weights"), backend=config.get("backend"))
-
-    @classmethod
-    def check_config(cls, config: dict) -> None:
-        """Before any route: only the keys weights and backend, the weights file exists and the backend is known."""
-        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
-        weights_file(cls.VARIANT, config.get("weights"))
-        resolve_backend(config.get("backend"))
-
-    @classmethod
-    def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(cls.VARIANT, config.get("weights"))]
+    def weights_path(cls, weights: str | None) -> Path:
+        return weights_file(cls.VARIANT, weights)
 
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):

@@ -17,12 +17,12 @@ import numpy as np
 import torch
 
 from agents.training import normalise
-from agents.onnx_backend import onnx_model, resolve_backend, weights_provenance
+from agents.onnx_backend import onnx_model, weights_provenance
 from agents.tfpp.bev import bev_grid
 from agents.tfpp.controller import TFPPController
 from agents.tfpp.data import command_index
 from agents.tfpp.train import load_model
-from wzbench.api.config import check_config_keys
+from agents.weights_config import WeightsConfig
 from wzbench.api.frames import gnss_to_xy, yaw_from_compass
 from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
 from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
@@ -41,27 +41,14 @@ def weights_file(weights: str | None = None) -> Path:
     return path
 
 
-class TFPPAgent:
+class TFPPAgent(WeightsConfig):
     track = SENSORS
     decision_hz = 10.0
-
-    CONFIG_KEYS = ("weights", "backend")
     CONFIG_ENV = {"weights": "WZBENCH_TFPP_WEIGHTS", "backend": "WZBENCH_BACKEND"}
 
     @classmethod
-    def from_config(cls, config: dict) -> "TFPPAgent":
-        return cls(weights=config.get("weights"), backend=config.get("backend"))
-
-    @classmethod
-    def check_config(cls, config: dict) -> None:
-        """Before any route: only the keys weights and backend; the weights file exists; the backend is known."""
-        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
-        weights_file(config.get("weights"))
-        resolve_backend(config.get("backend"))
-
-    @classmethod
-    def weights_files(cls, config: dict) -> list[Path]:
-        return [weights_file(config.get("weights"))]
+    def weights_path(cls, weights: str | None) -> Path:
+        return weights_file(weights)
 
     def __init__(self, weights: str | None = None, threads: int = 1, backend: str | None = None, **_):
         self.weights = weights_file(weights)
