@@ -139,3 +139,36 @@ def test_train_resume_and_ablation(tiny_data, tmp_path):
     assert "bf_integrated" in md and "bf_distinct" in md and "F1@0.1" in md
     assert all((tmp_path / "abl" / n).exists() for n in ("f1_thresholds.png", "localization.png", "ablation.json"))
     assert len(res["figures"]) == 2
+
+
+def test_a_bf_run_resumed_mid_epoch_ends_where_the_uninterrupted_run_ends(tiny_data, tmp_path):
+    """As BF++'s (tests/test_bfpp_train.py): stopped inside an epoch, resumed from the mid-epoch last.pt, the run
+    ends with bit-identical weights (same frame order, optimizer and random state)."""
+    from agents.bf.train import make_datasets, train
+
+    def fresh():  # the same initial weights for both runs
+        torch.manual_seed(0)
+        return BF(make_config("tiny", "distinct", **MICRO))
+
+    tr, va = make_datasets(str(tiny_data), (64, 32))
+    kw = dict(epochs=2, batch_size=2, threads=1, val_batches=1, save_every=1)
+    train(fresh(), tr, va, tmp_path / "full", log=lambda *_: None, **kw)
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_epoch_0(msg):
+        if msg.startswith("epoch 0:"):
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(fresh(), tr, va, tmp_path / "cut", log=stop_after_epoch_0, **kw)
+    ck = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert ck["epoch"] == -1 and ck["partial"]["epoch"] == 0 and ck["partial"]["batches"] == 2  # 3 batches/epoch
+    logs = []
+    train(fresh(), tr, va, tmp_path / "cut", resume=True, log=logs.append, **kw)
+    assert any("at epoch 0, batch 2" in m for m in logs)
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=False)
+    b = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == 1 and "partial" not in b
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])

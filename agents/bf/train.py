@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import torch
@@ -28,7 +27,8 @@ from torch.utils.data import DataLoader, Subset
 from agents.bf.decode import decode as bf_decode
 from agents.bf.loss import LAMBDA_TRAJ, bf_loss, targets_from_annotation
 from agents.bf.model import BF, BFConfig, make_config, parameter_count
-from agents.training import IMAGE_NOISE, atomic_save, normalise, to_torch_targets
+from agents.training import (IMAGE_NOISE, EpochProgress, atomic_save, cosine_lr, epoch_order, normalise,
+                             order_loader, to_torch_targets)
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
@@ -95,8 +95,9 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[BF, dict]:
 
 
 def save_checkpoint(path: Path, model, opt, epoch: int, step: int, history: list, extra: dict) -> None:
+    """Atomic checkpoint: `epoch` is the last completed epoch; `extra` may hold a mid-epoch `partial` state."""
     atomic_save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                 "epoch": epoch, "step": step, "history": history, **extra}, path)
+                 "epoch": epoch, "step": step, "history": history, "rng": torch.get_rng_state(), **extra}, path)
 
 
 def make_optimizer(model, lr: float, backbone_lr_mult: float):
@@ -138,14 +139,16 @@ def evaluate(model, loader, max_batches: int | None = None, with_predictions: bo
 def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12, lr: float = 1e-3,
           backbone_lr_mult: float = 1.0, resume: bool = False, init: str | None = None, threads: int | None = None,
           val_batches: int | None = None, seed: int = 0, lambda_traj: float = LAMBDA_TRAJ, log=print,
-          extra: dict | None = None) -> Path:
-    """Train `model` (BF or BF++); `last.pt` each epoch (resumable), `best.pt` on the validation loss."""
+          extra: dict | None = None, save_every: int | None = None) -> Path:
+    """Train `model` (BF or BF++); `last.pt` each epoch and, with `save_every`, every that many steps inside an
+    epoch (resumable mid-epoch: same frame order, optimizer and random state), `best.pt` on the validation
+    loss."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if threads:
         torch.set_num_threads(threads)
     torch.manual_seed(seed)
-    start_epoch, step, history = 0, 0, []
+    start_epoch, step, history, partial = 0, 0, [], None
     last = out / "last.pt"
     if init and not (resume and last.exists()):
         parent = torch.load(init, map_location="cpu", weights_only=False)
@@ -159,7 +162,10 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         start_epoch, step, history = ck["epoch"] + 1, ck["step"], ck["history"]
-        log(f"resumed from {last} at epoch {start_epoch}")
+        partial = ck.get("partial")  # a checkpoint taken inside epoch ck["epoch"] + 1
+        if ck.get("rng") is not None:
+            torch.set_rng_state(ck["rng"])
+        log(f"resumed from {last} at epoch {start_epoch}" + (f", batch {partial['batches']}" if partial else ""))
     name = (f"BF-{model.cfg.variant} {model.cfg.name}" if isinstance(model, BF) else f"BF++ {model.cfg.name}")
     log(f"{name}: {parameter_count(model) / 1e6:.2f}M parameters "
         f"(backbone {parameter_count(backbone_of(model)) / 1e6:.2f}M at {backbone_lr_mult:g}x lr), "
@@ -168,20 +174,22 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
     best = min((h["val"]["loss"]["total"] for h in history), default=math.inf)
     for epoch in range(start_epoch, epochs):
         g.manual_seed(seed * 1000 + epoch)
-        loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
-                            num_workers=0)
+        order = epoch_order(len(train_ds), batch_size, g)  # the shuffling loader's order, resumable
+        progress = EpochProgress(epoch, partial)
+        partial = None
+        loader = order_loader(train_ds, order, progress.batches, batch_size, collate, seed)
         model.train()
-        total_steps = epochs * len(loader)
-        t0, sums, seen = time.time(), {}, 0
+        total_steps = epochs * math.ceil(len(order) / batch_size)
         try:
             from tqdm import tqdm
 
-            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5)
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=progress.batches,
+                      total=progress.batches + len(loader))
         except ImportError:
             it = loader
         for batch in it:
             for group in opt.param_groups:
-                group["lr"] = group["base"] * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+                group["lr"] = cosine_lr(group["base"], step, total_steps)
             image = (batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])).clamp(0, 1)
             outp = forward(model, batch, image)
             loss, logs = compute_loss(model, outp, batch, lambda_traj)
@@ -190,16 +198,16 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
             step += 1
-            k = len(batch["annotation"])
-            seen += k
-            for key, v in logs.items():
-                sums[key] = sums.get(key, 0.0) + v * k
+            progress.add(logs, len(batch["annotation"]))
             if hasattr(it, "set_postfix"):
                 it.set_postfix(loss=f"{logs['total']:.2f}")
-        train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
+            if save_every and progress.batches % save_every == 0 and progress.batches * batch_size < len(order):
+                save_checkpoint(last, model, opt, epoch - 1, step, history,
+                                {**(extra or {}), "partial": progress.state()})
+        train_logs, seen = progress.means(), progress.seen
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches)
-        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": time.time() - t0,
-               "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": progress.seconds(),
+               "frames_per_hour": seen / max(1e-6, progress.seconds()) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
@@ -278,6 +286,8 @@ def _common(p, finetune: bool) -> None:
     p.add_argument("--limit", type=int, default=None, help="train on N frames spread over the split (smoke runs)")
     p.add_argument("--val-limit", type=int, default=None, help="validate on N frames spread over the split")
     p.add_argument("--lambda-traj", type=float, default=LAMBDA_TRAJ, help="weight of L_traj (distinct)")
+    p.add_argument("--save-every", type=int, default=200,
+                   help="also checkpoint last.pt every N steps inside an epoch (0: at epoch ends only)")
 
 
 def add_parser(sub) -> None:
@@ -314,7 +324,7 @@ def cmd_bf(args) -> int:
         FINETUNE_BACKBONE_MULT if (holdout is not None and args.init) else 1.0)
     tr, va = make_datasets(args.data, (cfg.image_width, cfg.image_height), False, holdout, args.limit, args.val_limit)
     train(BF(cfg), tr, va, args.out, args.epochs, args.batch_size, args.lr, mult, args.resume, args.init,
-          args.threads, args.val_batches, lambda_traj=args.lambda_traj,
+          args.threads, args.val_batches, lambda_traj=args.lambda_traj, save_every=args.save_every,
           extra={"holdout_scenario": holdout, "data": str(args.data)})
     return 0
 
@@ -346,6 +356,6 @@ def cmd_finetune(args) -> int:
     tr, va = make_datasets(args.data, (model.cfg.image_width, model.cfg.image_height), raster, holdout, args.limit,
                            args.val_limit)
     train(model, tr, va, args.out, args.epochs, args.batch_size, args.lr, mult, args.resume, args.init,
-          args.threads, args.val_batches, lambda_traj=args.lambda_traj,
+          args.threads, args.val_batches, lambda_traj=args.lambda_traj, save_every=args.save_every,
           extra={"holdout_scenario": holdout, "data": str(args.data), "finetuned_from": str(args.init)})
     return 0

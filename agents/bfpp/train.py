@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, WeightedRandomSampler
+from torch.utils.data import DataLoader
 
 from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import OBJECTNESS_TARGETS, bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
-from agents.training import IMAGE_NOISE, atomic_save, normalise, to_torch_targets
+from agents.training import (IMAGE_NOISE, EpochProgress, atomic_save, cosine_lr, epoch_order, normalise,
+                             order_loader, to_torch_targets)
 from wzbench.errors import InputError
 from wzbench.wave.dataset import ConcatWave, WaveDataset, collate, spread_indices
 
@@ -95,20 +95,6 @@ def multi_option_frames(ds) -> np.ndarray:
     return out
 
 
-def epoch_order(n: int, batch_size: int, generator: torch.Generator, weights: torch.Tensor | None = None
-                ) -> list[int]:
-    """The frame order of one epoch, exactly as a shuffling DataLoader (or, with `weights`, a weighted sampler
-    with replacement) driven by `generator` yields it; computed on indices, so no image is read. A run resumed
-    mid-epoch continues this list where its checkpoint stopped."""
-    if weights is None:
-        loader = DataLoader(range(n), batch_size=batch_size, shuffle=True, generator=generator, collate_fn=list)
-    else:
-        sampler = WeightedRandomSampler(weights, num_samples=n, replacement=True, generator=generator)
-        loader = DataLoader(range(n), batch_size=batch_size, sampler=sampler, collate_fn=list,
-                            generator=torch.Generator().manual_seed(0))  # not the global RNG (see train)
-    return [int(i) for b in loader for i in b]
-
-
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
           lr: float = 1e-3, resume: bool = False, init: str | None = None, threads: int | None = None,
           val_batches: int | None = None, seed: int = 0, log=print, oversample_multi: float = 1.0,
@@ -172,29 +158,21 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 log(f"oversampling {int(multi.sum())} two-option frames x{oversample_multi:g}")
             weights = torch.from_numpy(np.where(multi, float(oversample_multi), 1.0))
         order = epoch_order(len(train_ds), batch_size, g, weights)
-        done = 0  # batches of this epoch already trained (a mid-epoch checkpoint)
-        t0, sums, seen = time.time(), {}, 0
-        if partial is not None and partial["epoch"] == epoch:
-            done, sums, seen = partial["batches"], dict(partial["sums"]), partial["seen"]
-            t0 -= partial["seconds"]
+        progress = EpochProgress(epoch, partial)  # picks up a mid-epoch checkpoint of this epoch
         partial = None
-        # its own generator: iterating a loader must not draw from the global RNG (noise, dropout), or a run
-        # resumed mid-epoch would draw differently from the uninterrupted one
-        loader = DataLoader(train_ds, batch_size=batch_size, sampler=order[done * batch_size:], collate_fn=collate,
-                            num_workers=0, generator=torch.Generator().manual_seed(seed))
+        loader = order_loader(train_ds, order, progress.batches, batch_size, collate, seed)
         model.train()
         total_steps = epochs * math.ceil(len(order) / batch_size)
         try:
             from tqdm import tqdm
 
-            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=done,
-                      total=done + len(loader))
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=progress.batches,
+                      total=progress.batches + len(loader))
         except ImportError:
             it = loader
         for batch in it:
-            # cosine decay over the whole run, on top of the stage's base rate
-            for group in opt.param_groups:
-                group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+            for group in opt.param_groups:  # cosine decay over the whole run, on top of the stage's base rate
+                group["lr"] = cosine_lr(stage_lr(epoch), step, total_steps)
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
             loss, logs = bfpp_loss(outp, [to_torch_targets(t) for t in batch["targets"]], **loss_setting)
@@ -203,22 +181,17 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
             opt.step()
             step += 1
-            seen += len(batch["targets"])
-            for k, v in logs.items():
-                sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
-            done += 1
+            progress.add(logs, len(batch["targets"]))
             if hasattr(it, "set_postfix"):
                 it.set_postfix(loss=f"{logs['total']:.2f}")
-            if save_every and done % save_every == 0 and done * batch_size < len(order):
+            if save_every and progress.batches % save_every == 0 and progress.batches * batch_size < len(order):
                 save_checkpoint(last, model, opt, epoch - 1, step, history,
-                                {**loss_setting,
-                                 "partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
-                                             "seconds": time.time() - t0}})
-        train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
+                                {**loss_setting, "partial": progress.state()})
+        train_logs, seen = progress.means(), progress.seen
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches,
                        **loss_setting)
         rec = {"epoch": epoch, **loss_setting, "train": train_logs, "val": val,
-               "seconds": time.time() - t0, "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+               "seconds": progress.seconds(), "frames_per_hour": seen / max(1e-6, progress.seconds()) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "

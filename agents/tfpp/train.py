@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from agents.training import IMAGE_NOISE, atomic_save, export_weights, normalise
+from agents.training import IMAGE_NOISE, atomic_save, cosine_lr, export_weights, normalise
 from agents.tfpp.data import TFPPDataset, collate_tfpp
 from agents.tfpp.model import TFPP, TFPPConfig, parameter_count, tfpp_loss
 from wzbench.errors import InputError
@@ -95,7 +95,7 @@ def train(cfg: TFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
             if bi < skip:
                 continue
             for group in opt.param_groups:
-                group["lr"] = lr * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+                group["lr"] = cosine_lr(lr, step, total_steps)
             image = (batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])).clamp(0, 1)
             outp = model(normalise(image), batch["bev"], batch["cmd"])
             loss, logs = tfpp_loss(outp, batch)
