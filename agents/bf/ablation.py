@@ -23,7 +23,8 @@ from wzbench.wave.dataset import collate
 
 CLASSES = (("lane_boundary", "Lane"), ("workzone_boundary", "Work zone"), ("driving_center_line", "Trajectory"))
 STYLE = {"bf_distinct": ("tab:blue", "o"), "bf_integrated": ("tab:red", "s"), "bfpp_cam": ("tab:green", "^"),
-         "bfpp_camlidar": ("tab:purple", "v")}
+         "bfpp_lidar": ("tab:purple", "v"),
+         "bfpp_camlidar": ("tab:purple", "v")}  # the older name of bfpp_lidar
 
 
 def evaluate_checkpoint(ckpt: str, data: str, split: str | None, holdout, limit: int | None, batch_size: int) -> dict:

@@ -36,6 +36,6 @@ __all__ = [
     "COMMAND_NAMES", "PLAN_SPACING_M", "RoutePlan", "RouteTracker", "dense_commands", "make_route_plan",
     "snap_to_map_lanes",
     "CAMERA", "GNSS", "GROUND_TRUTH", "IMU", "LIDAR", "MAP", "MAX_CAMERA_PX", "OPENDRIVE_MAP", "RADAR",
-    "RENDERED_TYPES", "SENSOR_TYPES", "SENSORS", "SPEEDOMETER", "TRACKS", "SensorError", "SensorSpec", "leaderboard_rules",
-    "validate_sensors",
+    "RENDERED_TYPES", "SENSOR_TYPES", "SENSORS", "SPEEDOMETER", "TRACKS", "SensorError", "SensorSpec",
+    "leaderboard_rules", "validate_sensors",
 ]

@@ -7,6 +7,7 @@ import numpy as np
 from wzbench.privileged import GroundTruth  # noqa: F401  (the ground-truth sensor's data: part of this API)
 from wzbench.speed_limits import speed_limits
 
+
 def posted_speed_limits(layout, points) -> np.ndarray:
     """Posted speed (m/s) at each point: the work-zone speed inside the zone span, the road's elsewhere (the
     same per-point limits the runner's route timeout uses). For MAP-track agents, which hold the layout."""

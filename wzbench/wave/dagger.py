@@ -159,8 +159,9 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
 def driver_identity(cfg: GEN.GenConfig, rc: RolloutConfig) -> dict:
     """What decides a rollout's poses besides its seed: the agent, its weights files named by WZBENCH_*_WEIGHTS
     (sha256) or by its --agent-config (the config and its weights' sha256), the rollout rules and the frame
-    rate. A folder's rollouts must all share it. Files an agent loads by itself (a registry agent's shipped weights) are not part of it: each rollout file records them
-    (`provenance`, with their sha256), so check those before extending a folder after the weights changed."""
+    rate. A folder's rollouts must all share it. Files an agent loads by itself (a registry agent's shipped
+    weights) are not part of it: each rollout file records them (`provenance`, with their sha256), so check
+    those before extending a folder after the weights changed."""
     import os
 
     from wzbench.api.registry import resolve_agent
