@@ -36,8 +36,10 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                    "overlay, camera, H.264 top-down MP4): none, failed or all")
     p.add_argument("--tick-cap", type=int, default=C.DEFAULT_TICK_CAP,
                    help=f"hard cap on ticks per route (default {C.DEFAULT_TICK_CAP} = 200 s, `Failed - TickRuntime`)")
-    p.add_argument("--agent-config", default=None, help="JSON object (inline, or a file holding one) passed to the agent's setup(); "
-                   "checked before any route by the agent's check_config()")
+    p.add_argument("--agent-config", default=None, metavar="JSON|FILE",
+                   help="the agent's config: a JSON object inline or a file holding one, over the registry's defaults "
+                        "(e.g. '{\"weights\": \"runs/x/best.pt\"}'); it builds the agent, reaches its setup() and is "
+                        "checked before any route by its check_config() (docs/contracts.md)")
     p.add_argument("--agent-timeout", type=float, default=60.0, help="seconds one run_step may take (default 60)")
     p.add_argument("--setup-timeout", type=float, default=300.0, help="seconds the agent's set-up may take")
     p.add_argument("--stall-timeout", type=float, default=120.0,
