@@ -168,3 +168,14 @@ def test_nothing_inside_the_project_imports_the_old_agent_module():
     users = [f"{path.relative_to(ROOT)}:{line}" for name, path in modules.items() if name != "wzbench.agent"
              for dep, _, line in imports_of(name, path, modules) if dep == "wzbench.agent"]
     assert not users, users
+
+
+def test_every_console_script_names_a_function_that_exists():
+    import importlib
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["wzbench-train"] == "agents.train_cli:main"
+    for name, target in scripts.items():
+        module, _, func = target.partition(":")
+        assert callable(getattr(importlib.import_module(module), func, None)), f"{name} -> {target}"
