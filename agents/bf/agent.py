@@ -20,7 +20,6 @@ from agents.bf.train import load_model
 from agents.bfpp.agent import BFPPAgent
 from agents.onnx_backend import weights_provenance
 from agents.training import normalise
-from agents.weights_config import WeightsConfig
 from agents.control import BFPPController
 from wzbench.errors import InputError
 
