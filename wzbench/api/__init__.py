@@ -20,7 +20,7 @@ from wzbench.api.frames import (EARTH_RADIUS, compass_from_yaw, ego_to_world, gn
 from wzbench.api.map_track import GroundTruth, posted_speed_limits, route_option
 from wzbench.api.observation import Observation
 from wzbench.api.registry import ALIASES, REGISTRY, AgentSpec, resolve_agent
-from wzbench.api.route_plan import (COMMAND_NAMES, PLAN_SPACING_M, RoutePlan, RouteTracker, dense_commands,
+from wzbench.api.route_plan import (COMMAND_NAMES, COMMANDS, PLAN_SPACING_M, RoutePlan, RouteTracker, dense_commands,
                                     make_route_plan, snap_to_map_lanes)
 from wzbench.api.sensors import (CAMERA, GNSS, GROUND_TRUTH, IMU, LIDAR, MAP, MAX_CAMERA_PX, OPENDRIVE_MAP, RADAR,
                                  RENDERED_TYPES, SENSOR_TYPES, SENSORS, SPEEDOMETER, TRACKS, SensorError, SensorSpec,
@@ -33,7 +33,7 @@ __all__ = [
     "GroundTruth", "posted_speed_limits", "route_option",
     "Observation",
     "ALIASES", "REGISTRY", "AgentSpec", "resolve_agent",
-    "COMMAND_NAMES", "PLAN_SPACING_M", "RoutePlan", "RouteTracker", "dense_commands", "make_route_plan",
+    "COMMAND_NAMES", "COMMANDS", "PLAN_SPACING_M", "RoutePlan", "RouteTracker", "dense_commands", "make_route_plan",
     "snap_to_map_lanes",
     "CAMERA", "GNSS", "GROUND_TRUTH", "IMU", "LIDAR", "MAP", "MAX_CAMERA_PX", "OPENDRIVE_MAP", "RADAR",
     "RENDERED_TYPES", "SENSOR_TYPES", "SENSORS", "SPEEDOMETER", "TRACKS", "SensorError", "SensorSpec",

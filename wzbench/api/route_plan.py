@@ -9,7 +9,7 @@ import numpy as np
 from wzbench.api.frames import world_to_ego, xy_to_gnss
 from wzbench.geometry import cumulative_length, headings, project_points, wrap_angle
 from wzbench.privileged import read_only
-from wzbench.scenarios.model import COMMANDS
+from wzbench.scenarios.model import COMMANDS  # command name -> the int in RoutePlan.commands
 
 PLAN_SPACING_M = 50.0  # the global plan keeps a point every 50 m plus every command change (leaderboard style)
 COMMAND_NAMES = {v: k for k, v in COMMANDS.items()}
