@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 
+from wzbench.api import vehicle
 from wzbench.control import Control
 from wzbench.geometry import cumulative_length, headings, wrap_angle
-from wzbench.sim import vehicle as V
 
-EGO_HALF_LENGTH = V.LENGTH / 2
-EGO_HALF_WIDTH = V.WIDTH / 2
+EGO_HALF_LENGTH = vehicle.LENGTH / 2
+EGO_HALF_WIDTH = vehicle.WIDTH / 2
 
 
 class PathFollower:
@@ -69,7 +69,7 @@ class PathFollower:
     def steer(self, x: float, y: float, yaw: float, speed: float) -> float:
         """Pure pursuit from the rear axle; returns the normalised steer in [-1, 1] (+ = right)."""
         self.locate(x, y)
-        rx, ry = x - V.L_REAR * math.cos(yaw), y - V.L_REAR * math.sin(yaw)
+        rx, ry = x - vehicle.L_REAR * math.cos(yaw), y - vehicle.L_REAR * math.sin(yaw)
         ld = min(self.lookahead_max, max(self.lookahead_min, self.lookahead_min + self.gain * abs(speed)))
         px, py = self.px, self.py
         j = self.index
@@ -83,8 +83,8 @@ class PathFollower:
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = tx - rx, ty - ry
         lx, ly = dx * c + dy * s, -dx * s + dy * c
-        delta = math.atan2(2.0 * V.WHEELBASE * ly, lx * lx + ly * ly)
-        return max(-1.0, min(1.0, delta / V.MAX_STEER))
+        delta = math.atan2(2.0 * vehicle.WHEELBASE * ly, lx * lx + ly * ly)
+        return max(-1.0, min(1.0, delta / vehicle.MAX_STEER))
 
 
 def curvature(points) -> np.ndarray:
@@ -163,13 +163,16 @@ def follow_speed(gap: float, v_lead: float, standstill: float = 5.0, headway: fl
 def actuate(speed: float, a_des: float) -> tuple[float, float]:
     """Throttle and brake that give acceleration a_des at `speed` (inverse of the simulator's powertrain)."""
     v = abs(speed)
-    resist = V.ROLL + V.AERO * v * v if v > 1e-9 else 0.0
-    drive_max = min(V.A_MAX, V.P_OVER_M / max(v, 1.0))
-    coast = -(resist + V.ENGINE_BRAKE) if v > 1e-9 else 0.0  # acceleration with no pedal at all
+    resist = vehicle.ROLL + vehicle.AERO * v * v if v > 1e-9 else 0.0
+    drive_max = min(vehicle.A_MAX, vehicle.P_OVER_M / max(v, 1.0))
+    coast = -(resist + vehicle.ENGINE_BRAKE) if v > 1e-9 else 0.0  # acceleration with no pedal at all
     if a_des >= coast:
-        throttle = (a_des + resist + V.ENGINE_BRAKE) / (drive_max + V.ENGINE_BRAKE) if v > 1e-9 else a_des / drive_max
+        if v > 1e-9:
+            throttle = (a_des + resist + vehicle.ENGINE_BRAKE) / (drive_max + vehicle.ENGINE_BRAKE)
+        else:
+            throttle = a_des / drive_max
         return min(1.0, max(0.0, throttle)), 0.0
-    return 0.0, min(1.0, max(0.0, (coast - a_des) / V.B_MAX))
+    return 0.0, min(1.0, max(0.0, (coast - a_des) / vehicle.B_MAX))
 
 
 def speed_control(speed: float, v_target: float, gain: float = 1.2, a_max: float = 2.0, b_max: float = 6.0) -> Control:

@@ -179,3 +179,21 @@ def test_every_console_script_names_a_function_that_exists():
     for name, target in scripts.items():
         module, _, func = target.partition(":")
         assert callable(getattr(importlib.import_module(module), func, None)), f"{name} -> {target}"
+
+
+# what a driving agent may use of wzbench: the API and the shared helpers (the leaderboard adapter also the
+# stand-in leaderboard modules); training and evaluation tools may read datasets, metrics and run folders
+DRIVING_IMPORTS = ("wzbench.api", "wzbench.control", "wzbench.geometry", "wzbench.errors")
+TOOLS = ("agents.training", "agents.train_cli", "agents.bfpp.train", "agents.bfpp.calibrate", "agents.bfpp.predict",
+         "agents.bf.train", "agents.bf.ablation", "agents.tfpp.train", "agents.tfpp.data")
+
+
+def test_driving_agents_use_only_the_api_and_the_shared_helpers():
+    allowed = {"agents.leaderboard": DRIVING_IMPORTS + ("wzbench.lbcompat",),
+               # BF decodes into the paper's annotation schema on the dataset's anchor grid
+               "agents.bf.decode": DRIVING_IMPORTS + ("wzbench.wave.schema", "wzbench.wave.anchors")}
+    bad = [f"{name} imports {dep}" for name, deps in graph().items()
+           if name.startswith("agents") and name not in TOOLS
+           for dep in deps if dep.startswith("wzbench")
+           and not any(dep == p or dep.startswith(p + ".") for p in allowed.get(name, DRIVING_IMPORTS))]
+    assert not bad, "\n".join(bad)

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from agents.tfpp.bev import LIDAR_MOUNT, bev_grid, lidar_to_vehicle
-from wzbench.scenarios.model import COMMANDS
+from wzbench.api.route_plan import COMMANDS
 from wzbench.wave.dataset import WaveDataset
 from wzbench.wave.schema import poly_eval
 

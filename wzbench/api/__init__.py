@@ -8,6 +8,7 @@
 - ``wzbench.api.map_track``: the MAP track's privileged view (GroundTruth, speed limits, the route's option)
 - ``wzbench.api.config``: the agent's one config dict (defaults < --agent-config < documented overrides)
 - ``wzbench.api.registry``: agent names -> :class:`AgentSpec`
+- ``wzbench.api.vehicle``: the ego's published parameters (dimensions, steering, powertrain) for controllers
 
 Write ``from wzbench.api import BaseAgent, SensorSpec, CAMERA`` (``wzbench.agent`` re-exports the same names for
 code written before this package).
