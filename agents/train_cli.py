@@ -7,6 +7,7 @@ harness never imports agents). Each model's module adds its own sub-command:
     wzbench-train tfpp ...          agents.tfpp.train    the TF++-style baseline
     wzbench-train calibrate ...     agents.bfpp.calibrate  BF++ decode thresholds on the training split
     wzbench-train predict ...       agents.bfpp.predict  BF++ predictions for `wzbench openloop eval`
+    wzbench-train quantize ...      agents.bfpp.quantize the int8 ONNX graph of BF++ weights (backend onnx_int8)
 
 docs/bfpp.md and docs/baselines.md give the commands that made the shipped weights.
 """
@@ -18,11 +19,12 @@ from agents.bf import ablation as bf_ablation
 from agents.bf import train as bf_train
 from agents.bfpp import calibrate as bfpp_calibrate
 from agents.bfpp import predict as bfpp_predict
+from agents.bfpp import quantize as bfpp_quantize
 from agents.bfpp import train as bfpp_train
 from agents.tfpp import train as tfpp_train
 from wzbench.cli import OneLineParser, dispatch
 
-TOOLS = ("predict", "calibrate")  # top-level commands; everything else is `train <model>`
+TOOLS = ("predict", "calibrate", "quantize")  # top-level commands; everything else is `train <model>`
 
 
 def build_parser() -> OneLineParser:
@@ -34,11 +36,12 @@ def build_parser() -> OneLineParser:
         module.add_parser(models)
     bfpp_predict.add_parser(sub)
     bfpp_calibrate.add_parser(sub)
+    bfpp_quantize.add_quantize_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`wzbench-train MODEL ...` (the `train` word may be left out), `wzbench-train predict|calibrate ...`."""
+    """`wzbench-train MODEL ...` (the `train` word may be left out), `wzbench-train predict|calibrate|quantize ...`."""
     argv = list(argv if argv is not None else sys.argv[1:])
     if argv[:1] != ["train"] and argv[:1] not in ([t] for t in TOOLS) and argv[:1] not in (["-h"], ["--help"]):
         argv = ["train", *argv]

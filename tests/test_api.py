@@ -121,7 +121,7 @@ def test_weights_and_backend_are_config_keys_of_the_learned_agents(tmp_path, mon
         assert spec.weights_files(spec.config({"weights": str(mine)})) == [mine]
     for name in ("bfpp_cam", "tfpp_style"):
         spec = resolve_agent(name)
-        with pytest.raises(InputError, match="not one of auto, onnx, torch"):
+        with pytest.raises(InputError, match="is not one of auto, onnx"):
             spec.check_config(spec.config({"backend": "tensorrt"}))
     monkeypatch.setenv("WZBENCH_BFPP_CAMERA_WEIGHTS", str(mine))  # the documented override, into the same dict
     spec = resolve_agent("bfpp_cam")

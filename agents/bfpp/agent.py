@@ -4,11 +4,13 @@ Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> tw
 route-command masking -> lane snapping (the midpoint of a consistent predicted lane pair, not within 25 m of
 a detected work zone) -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
-Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py).
+Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py);
+backend `onnx_int8` runs `<weights stem>_int8.onnx` beside the weights, made by `wzbench-train quantize`
+(agents/bfpp/quantize.py).
 
 Config keys (``--agent-config``, wzbench.api.config): ``weights`` (a .pt file; default the shipped
-agents/weights/bfpp_<cam|lidar>_tiny.pt) and ``backend`` (auto | onnx | torch). Documented overrides, printed when
-used: $WZBENCH_BFPP_CAMERA_WEIGHTS / $WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS and $WZBENCH_BACKEND.
+agents/weights/bfpp_<cam|lidar>_tiny.pt) and ``backend`` (auto | onnx | onnx_int8 | torch). Documented overrides,
+printed when used: $WZBENCH_BFPP_CAMERA_WEIGHTS / $WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS and $WZBENCH_BACKEND.
 """
 from __future__ import annotations
 
@@ -19,10 +21,11 @@ import torch
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
+from agents.bfpp.quantize import checked_int8
 from agents.bfpp.train import load_model
 from agents.training import normalise
 from agents.weights_config import WeightsConfig
-from agents.onnx_backend import onnx_model, weights_provenance
+from agents.onnx_backend import file_sha256, onnx_model, weights_provenance
 from agents.control import BFPPController
 from wzbench.api.frames import gnss_to_xy, yaw_from_compass
 from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
@@ -55,6 +58,17 @@ class BFPPAgent(WeightsConfig):
     def weights_path(cls, weights: str | None) -> Path:
         return weights_file(cls.VARIANT, weights)
 
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: the keys, the weights file, the backend and, for onnx_int8, its int8 graph."""
+        super().check_config(config)
+        checked_int8(cls.weights_path(config.get("weights")), config.get("backend"))
+
+    @classmethod
+    def weights_files(cls, config: dict) -> list[Path]:
+        weights = cls.weights_path(config.get("weights"))
+        return [weights] + [p for p in [checked_int8(weights, config.get("backend"))] if p is not None]
+
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
         self.weights = weights_file(variant, weights)
@@ -66,12 +80,14 @@ class BFPPAgent(WeightsConfig):
         self.cfg = self.model.cfg
         h, w = self.cfg.image_height, self.cfg.image_width
         example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
+        int8 = checked_int8(self.weights, backend)
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
-                               DECODED_OUTPUTS)
-        self.backend = "onnx" if self.onnx is not None else "torch"
+                               DECODED_OUTPUTS, int8=int8)
+        self.backend = "torch" if self.onnx is None else "onnx_int8" if int8 is not None else "onnx"
         # recorded in each route's record (wzbench.api.contract.provenance_of): which weights drove it
+        extra = {"int8": int8.name, "int8_sha256": file_sha256(int8)} if int8 is not None else {}
         self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds),
-                                             **({"decode_merge": dict(self.merge)} if self.merge else {}))
+                                             **({"decode_merge": dict(self.merge)} if self.merge else {}), **extra)
         self.controller = BFPPController()
         self.tracker: RouteTracker | None = None
         self.snapped = False  # whether the last decision's aim point came from lane snapping
@@ -90,8 +106,7 @@ class BFPPAgent(WeightsConfig):
     def setup(self, plan, config=None) -> None:
         self.tracker = RouteTracker(plan)
 
-    @torch.no_grad()
-    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+    def _inputs(self, bgra: np.ndarray, raster: np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
         rgb = torch.from_numpy(np.ascontiguousarray(bgra[..., 2::-1])).permute(2, 0, 1).float().div_(255.0)
         lidar = None
         if self.cfg.use_lidar and raster is not None:
@@ -99,7 +114,16 @@ class BFPPAgent(WeightsConfig):
             if lidar.shape[-1] == 3:
                 lidar = lidar.permute(2, 0, 1)
             lidar = lidar[None]
-        image = normalise(rgb)[None]
+        return normalise(rgb)[None], lidar
+
+    def preprocess(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """The graph's inputs for one frame: the normalised image (1, 3, H, W) [and the LiDAR raster]."""
+        image, lidar = self._inputs(bgra, raster)
+        return (image.numpy(),) + ((lidar.numpy(),) if lidar is not None else ())
+
+    @torch.no_grad()
+    def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:
+        image, lidar = self._inputs(bgra, raster)
         if self.onnx is not None and (lidar is not None or not self.cfg.use_lidar):  # the graph needs its inputs
             arrays = self.onnx(image.numpy(), *([lidar.numpy()] if lidar is not None else []))
             out = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}
