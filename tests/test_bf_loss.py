@@ -15,7 +15,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 from agents.bf.loss import bf_loss, match_sample, targets_from_annotation, trajectory_set  # noqa: E402
 from agents.bf.model import BF, VARIANTS, make_config  # noqa: E402
-from wave_fixtures import write_tiny_dataset  # noqa: E402
+from wave_fixtures import StopTraining, stop_after_epoch_0, write_tiny_dataset  # noqa: E402
 
 # a very small BF for CPU tests (same structure: 4 Swin stages with shifted windows, slots, adapters, heads)
 MICRO = dict(embed_dim=8, heads=(1, 1, 1, 1), d_model=32, ffn=64, adapter_dim=8, attn_heads=2, dropout=0.0,
@@ -154,14 +154,7 @@ def test_a_bf_run_resumed_mid_epoch_ends_where_the_uninterrupted_run_ends(tiny_d
     kw = dict(epochs=2, batch_size=2, threads=1, val_batches=1, save_every=1)
     train(fresh(), tr, va, tmp_path / "full", log=lambda *_: None, **kw)
 
-    class Stop(Exception):
-        pass
-
-    def stop_after_epoch_0(msg):
-        if msg.startswith("epoch 0:"):
-            raise Stop
-
-    with pytest.raises(Stop):
+    with pytest.raises(StopTraining):
         train(fresh(), tr, va, tmp_path / "cut", log=stop_after_epoch_0, **kw)
     ck = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
     assert ck["epoch"] == -1 and ck["partial"]["epoch"] == 0 and ck["partial"]["batches"] == 2  # 3 batches/epoch

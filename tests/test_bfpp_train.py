@@ -8,7 +8,7 @@ import pytest
 
 from agents.bfpp.train import multi_option_frames
 from agents.train_cli import main
-from wave_fixtures import write_tiny_dataset
+from wave_fixtures import StopTraining, stop_after_epoch_0, write_tiny_dataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -76,14 +76,7 @@ def test_a_run_resumed_mid_epoch_ends_where_the_uninterrupted_run_ends(data, tmp
     kw = dict(epochs=2, batch_size=2, threads=1, val_batches=1, save_every=1, oversample_multi=3.0)
     train(cfg, tr, va, tmp_path / "full", log=lambda *_: None, **kw)
 
-    class Stop(Exception):
-        pass
-
-    def stop_after_epoch_0(msg):
-        if msg.startswith("epoch 0:"):
-            raise Stop
-
-    with pytest.raises(Stop):
+    with pytest.raises(StopTraining):
         train(cfg, tr, va, tmp_path / "cut", log=stop_after_epoch_0, **kw)
     ck = torch.load(tmp_path / "cut" / "last.pt", weights_only=False)
     assert ck["epoch"] == -1 and ck["partial"]["epoch"] == 0 and ck["partial"]["batches"] == 2  # 3 batches/epoch

@@ -39,3 +39,14 @@ def always_die(unit) -> int:
     import os
 
     os._exit(1)
+
+
+class StopTraining(Exception):
+    """Raised by :func:`stop_after_epoch_0` to interrupt a training run from its log callback."""
+
+
+def stop_after_epoch_0(msg: str) -> None:
+    """A training loop's `log`: stops the run after epoch 0's validation, before its end-of-epoch checkpoint, so
+    the run folder keeps the last mid-epoch checkpoint (resume tests)."""
+    if msg.startswith("epoch 0:"):
+        raise StopTraining
