@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import torch
@@ -28,7 +27,8 @@ from torch.utils.data import DataLoader, Subset
 from agents.bf.decode import decode as bf_decode
 from agents.bf.loss import LAMBDA_TRAJ, bf_loss, targets_from_annotation
 from agents.bf.model import BF, BFConfig, make_config, parameter_count
-from agents.bfpp.train import IMAGE_NOISE, atomic_save, normalise
+from agents.training import (IMAGE_NOISE, EpochProgress, atomic_save, cosine_lr, epoch_order, normalise,
+                             order_loader, to_torch_targets)
 from wzbench.errors import InputError
 from wzbench.wave.dataset import WaveDataset, collate, spread_indices
 
@@ -58,9 +58,8 @@ def compute_loss(model, out, batch, lambda_traj: float = LAMBDA_TRAJ):
         return bf_loss(out, [targets_from_annotation(d) for d in batch["annotation"]], model.cfg.variant,
                        lambda_traj)
     from agents.bfpp.loss import bfpp_loss
-    from agents.bfpp.train import _to_torch_targets
 
-    return bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]])
+    return bfpp_loss(out, [to_torch_targets(t) for t in batch["targets"]])
 
 
 def predicted_docs(model, out, n: int) -> list[dict]:
@@ -96,8 +95,9 @@ def load_model(path: str | Path, map_location="cpu") -> tuple[BF, dict]:
 
 
 def save_checkpoint(path: Path, model, opt, epoch: int, step: int, history: list, extra: dict) -> None:
+    """Atomic checkpoint: `epoch` is the last completed epoch; `extra` may hold a mid-epoch `partial` state."""
     atomic_save({"config": model.cfg.to_dict(), "model": model.state_dict(), "optimizer": opt.state_dict(),
-                 "epoch": epoch, "step": step, "history": history, **extra}, path)
+                 "epoch": epoch, "step": step, "history": history, "rng": torch.get_rng_state(), **extra}, path)
 
 
 def make_optimizer(model, lr: float, backbone_lr_mult: float):
@@ -139,14 +139,16 @@ def evaluate(model, loader, max_batches: int | None = None, with_predictions: bo
 def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12, lr: float = 1e-3,
           backbone_lr_mult: float = 1.0, resume: bool = False, init: str | None = None, threads: int | None = None,
           val_batches: int | None = None, seed: int = 0, lambda_traj: float = LAMBDA_TRAJ, log=print,
-          extra: dict | None = None) -> Path:
-    """Train `model` (BF or BF++); `last.pt` each epoch (resumable), `best.pt` on the validation loss."""
+          extra: dict | None = None, save_every: int | None = None) -> Path:
+    """Train `model` (BF or BF++); `last.pt` each epoch and, with `save_every`, every that many steps inside an
+    epoch (resumable mid-epoch: same frame order, optimizer and random state), `best.pt` on the validation
+    loss."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if threads:
         torch.set_num_threads(threads)
     torch.manual_seed(seed)
-    start_epoch, step, history = 0, 0, []
+    start_epoch, step, history, partial = 0, 0, [], None
     last = out / "last.pt"
     if init and not (resume and last.exists()):
         parent = torch.load(init, map_location="cpu", weights_only=False)
@@ -160,7 +162,10 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         start_epoch, step, history = ck["epoch"] + 1, ck["step"], ck["history"]
-        log(f"resumed from {last} at epoch {start_epoch}")
+        partial = ck.get("partial")  # a checkpoint taken inside epoch ck["epoch"] + 1
+        if ck.get("rng") is not None:
+            torch.set_rng_state(ck["rng"])
+        log(f"resumed from {last} at epoch {start_epoch}" + (f", batch {partial['batches']}" if partial else ""))
     name = (f"BF-{model.cfg.variant} {model.cfg.name}" if isinstance(model, BF) else f"BF++ {model.cfg.name}")
     log(f"{name}: {parameter_count(model) / 1e6:.2f}M parameters "
         f"(backbone {parameter_count(backbone_of(model)) / 1e6:.2f}M at {backbone_lr_mult:g}x lr), "
@@ -169,20 +174,22 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
     best = min((h["val"]["loss"]["total"] for h in history), default=math.inf)
     for epoch in range(start_epoch, epochs):
         g.manual_seed(seed * 1000 + epoch)
-        loader = DataLoader(train_ds, batch_size=batch_size, shuffle=True, generator=g, collate_fn=collate,
-                            num_workers=0)
+        order = epoch_order(len(train_ds), batch_size, g)  # the shuffling loader's order, resumable
+        progress = EpochProgress(epoch, partial)
+        partial = None
+        loader = order_loader(train_ds, order, progress.batches, batch_size, collate, seed)
         model.train()
-        total_steps = epochs * len(loader)
-        t0, sums, seen = time.time(), {}, 0
+        total_steps = epochs * math.ceil(len(order) / batch_size)
         try:
             from tqdm import tqdm
 
-            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5)
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=progress.batches,
+                      total=progress.batches + len(loader))
         except ImportError:
             it = loader
         for batch in it:
             for group in opt.param_groups:
-                group["lr"] = group["base"] * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+                group["lr"] = cosine_lr(group["base"], step, total_steps)
             image = (batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])).clamp(0, 1)
             outp = forward(model, batch, image)
             loss, logs = compute_loss(model, outp, batch, lambda_traj)
@@ -191,16 +198,16 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
             step += 1
-            k = len(batch["annotation"])
-            seen += k
-            for key, v in logs.items():
-                sums[key] = sums.get(key, 0.0) + v * k
+            progress.add(logs, len(batch["annotation"]))
             if hasattr(it, "set_postfix"):
                 it.set_postfix(loss=f"{logs['total']:.2f}")
-        train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
+            if save_every and progress.batches % save_every == 0 and progress.batches * batch_size < len(order):
+                save_checkpoint(last, model, opt, epoch - 1, step, history,
+                                {**(extra or {}), "partial": progress.state()})
+        train_logs, seen = progress.means(), progress.seen
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches)
-        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": time.time() - t0,
-               "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+        rec = {"epoch": epoch, "train": train_logs, "val": val, "seconds": progress.seconds(),
+               "frames_per_hour": seen / max(1e-6, progress.seconds()) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
@@ -214,7 +221,8 @@ def train(model, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size:
 
 
 # ---------------------------------------------------------------------------------------------- data
-def _spread(ds, limit: int | None):
+def spread_subset(ds, limit: int | None):
+    """`limit` frames spread evenly over `ds` (all of them without a limit)."""
     if limit is None or limit >= len(ds):
         return ds
     return Subset(ds, spread_indices(len(ds), limit))
@@ -236,7 +244,7 @@ def make_datasets(data: str, resolution: tuple[int, int], raster: bool = False, 
                              "(export one with `wzbench wave export-kitti`)")
         tr = WaveDataset(data, "train", resolution=resolution, raster=raster)
         va = WaveDataset(data, "val", resolution=resolution, raster=raster)
-    return _spread(tr, limit), _spread(va, val_limit)
+    return spread_subset(tr, limit), spread_subset(va, val_limit)
 
 
 def _resolution(value: str | None):
@@ -278,9 +286,12 @@ def _common(p, finetune: bool) -> None:
     p.add_argument("--limit", type=int, default=None, help="train on N frames spread over the split (smoke runs)")
     p.add_argument("--val-limit", type=int, default=None, help="validate on N frames spread over the split")
     p.add_argument("--lambda-traj", type=float, default=LAMBDA_TRAJ, help="weight of L_traj (distinct)")
+    p.add_argument("--save-every", type=int, default=200,
+                   help="also checkpoint last.pt every N steps inside an epoch (0: at epoch ends only)")
 
 
-def add_bf_parsers(sub) -> None:
+def add_parser(sub) -> None:
+    """`wzbench-train bf ...` and `wzbench-train finetune ...` (mounted by agents.train_cli)."""
     b = sub.add_parser("bf", help="train BF-IntegratedPlanner or BF-DistinctPlanner")
     b.add_argument("--model", required=True, choices=sorted(MODELS))
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full (Swin-T)")
@@ -291,22 +302,10 @@ def add_bf_parsers(sub) -> None:
     f.add_argument("--model", required=True, choices=sorted(MODELS) + ["bfpp"])
     _common(f, finetune=True)
     f.set_defaults(func=cmd_finetune)
-    a = sub.add_parser("bf-ablation", help="BF ablation table (per-class P/R/F1 at 0.1/0.3/0.5 m) and its plots")
-    a.add_argument("--data", required=True, help="dataset to evaluate (generated or KITTI-format)")
-    a.add_argument("--split", default="val", help="split of a generated dataset (default val)")
-    a.add_argument("--holdout-scenario", default=None, help="KITTI data: evaluate on scenario N")
-    a.add_argument("--run", action="append", default=[], metavar="NAME=CKPT",
-                   help="a model to evaluate (BF or BF++ checkpoint); repeat")
-    a.add_argument("--closed", action="append", default=[], metavar="NAME=RUN_DIR",
-                   help="closed-loop results folder of `wzbench run` (summary.json); repeat")
-    a.add_argument("--limit", type=int, default=None, help="evaluate N frames spread over the split")
-    a.add_argument("--batch-size", type=int, default=12)
-    a.add_argument("--threads", type=int, default=None)
-    a.add_argument("--out", required=True, help="folder for ablation.md / ablation.json / the plots")
-    a.set_defaults(func=cmd_ablation)
 
 
-def _holdout(v):
+def holdout_value(v):
+    """--holdout-scenario: a KITTI scenario number, or a name."""
     if v is None:
         return None
     try:
@@ -320,19 +319,19 @@ def cmd_bf(args) -> int:
         cfg = make_config(args.config, MODELS[args.model], **_resolution(args.resolution))
     except ValueError as exc:
         raise InputError("--config", args.config, str(exc)) from None
-    holdout = _holdout(args.holdout_scenario)
+    holdout = holdout_value(args.holdout_scenario)
     mult = args.backbone_lr_mult if args.backbone_lr_mult is not None else (
         FINETUNE_BACKBONE_MULT if (holdout is not None and args.init) else 1.0)
     tr, va = make_datasets(args.data, (cfg.image_width, cfg.image_height), False, holdout, args.limit, args.val_limit)
     train(BF(cfg), tr, va, args.out, args.epochs, args.batch_size, args.lr, mult, args.resume, args.init,
-          args.threads, args.val_batches, lambda_traj=args.lambda_traj,
+          args.threads, args.val_batches, lambda_traj=args.lambda_traj, save_every=args.save_every,
           extra={"holdout_scenario": holdout, "data": str(args.data)})
     return 0
 
 
 def cmd_finetune(args) -> int:
     parent, _ = load_any(args.init)
-    holdout = _holdout(args.holdout_scenario)
+    holdout = holdout_value(args.holdout_scenario)
     if args.model == "bfpp":
         from agents.bfpp.model import BFPP, BFPPConfig
         from wzbench.wave.kitti import kitti_root
@@ -357,31 +356,6 @@ def cmd_finetune(args) -> int:
     tr, va = make_datasets(args.data, (model.cfg.image_width, model.cfg.image_height), raster, holdout, args.limit,
                            args.val_limit)
     train(model, tr, va, args.out, args.epochs, args.batch_size, args.lr, mult, args.resume, args.init,
-          args.threads, args.val_batches, lambda_traj=args.lambda_traj,
+          args.threads, args.val_batches, lambda_traj=args.lambda_traj, save_every=args.save_every,
           extra={"holdout_scenario": holdout, "data": str(args.data), "finetuned_from": str(args.init)})
-    return 0
-
-
-def _pairs(items: list[str], flag: str) -> list[tuple[str, str]]:
-    out = []
-    for s in items:
-        name, sep, path = s.partition("=")
-        if not sep or not name or not path:
-            raise InputError(flag, s, "expected NAME=PATH")
-        out.append((name, path))
-    return out
-
-
-def cmd_ablation(args) -> int:
-    from agents.bf.ablation import write_ablation
-
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    runs = _pairs(args.run, "--run")
-    closed = _pairs(args.closed, "--closed")
-    if not runs and not closed:
-        raise InputError("--run", "<missing>", "give at least one --run NAME=CKPT or --closed NAME=RUN_DIR")
-    res = write_ablation(args.data, runs, closed, args.out, split=args.split, holdout=_holdout(args.holdout_scenario),
-                         limit=args.limit, batch_size=args.batch_size)
-    print(Path(res["markdown"]).read_text())
     return 0

@@ -4,13 +4,16 @@ Camera (and, for the LiDAR variant, the perception LiDAR's raster) -> BF++ -> tw
 route-command masking -> lane snapping (the midpoint of a consistent predicted lane pair, not within 25 m of
 a detected work zone) -> the exact BF++ controller (agents/control.py: pure pursuit 6 m on the selected
 centre line, utility-LiDAR speed governor). Localisation for the route command is GNSS + compass only.
-Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py,
-`backend=` / WZBENCH_BACKEND: auto | onnx | onnx_int8 | torch; `onnx_int8` runs `<weights stem>_int8.onnx`
-beside the weights, made by `wzbench-train quantize`, agents/bfpp/quantize.py).
+Decision rate 10 Hz; one intra-op thread; inference on ONNX Runtime by default (agents/onnx_backend.py);
+backend `onnx_int8` runs `<weights stem>_int8.onnx` beside the weights, made by `wzbench-train quantize`
+(agents/bfpp/quantize.py).
+
+Config keys (``--agent-config``, wzbench.api.config): ``weights`` (a .pt file; default the shipped
+agents/weights/bfpp_<cam|lidar>_tiny.pt) and ``backend`` (auto | onnx | onnx_int8 | torch). Documented overrides,
+printed when used: $WZBENCH_BFPP_CAMERA_WEIGHTS / $WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS and $WZBENCH_BACKEND.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +22,14 @@ import torch
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
 from agents.bfpp.quantize import checked_int8
-from agents.bfpp.train import load_model, normalise
-from agents.onnx_backend import file_sha256, onnx_model, resolve_backend, weights_provenance
+from agents.bfpp.train import load_model
+from agents.training import normalise
+from agents.weights_config import WeightsConfig
+from agents.onnx_backend import file_sha256, onnx_model, weights_provenance
 from agents.control import BFPPController
-from wzbench.agent import (CAMERA, GNSS, IMU, LIDAR, SPEEDOMETER, SENSORS, COMMAND_NAMES, RouteTracker,
-                           SensorSpec, check_config_keys, gnss_to_xy, yaw_from_compass)
+from wzbench.api.frames import gnss_to_xy, yaw_from_compass
+from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
+from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
 
@@ -32,32 +38,36 @@ DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": W
 
 
 def weights_file(variant: str, weights: str | None = None) -> Path:
-    """The BF++ weights a variant drives with: `weights`, else $WZBENCH_BFPP_<VARIANT>_WEIGHTS, else the shipped
-    file; InputError when it does not exist."""
+    """The BF++ weights a variant drives with: the config's `weights`, else the shipped file; InputError when it
+    does not exist."""
     if variant not in DEFAULT_WEIGHTS:
         raise InputError("agent config", "variant", f"unknown {variant!r} (allowed: {', '.join(DEFAULT_WEIGHTS)})")
-    path = Path(weights or os.environ.get(f"WZBENCH_BFPP_{variant.upper()}_WEIGHTS", DEFAULT_WEIGHTS[variant]))
+    path = Path(weights or DEFAULT_WEIGHTS[variant])
     if not path.exists():
         raise InputError(str(path), "<file>", "BF++ weights not found (train with `wzbench-train bfpp`)")
     return path
 
 
-class BFPPAgent:
+class BFPPAgent(WeightsConfig):
     track = SENSORS
     decision_hz = 10.0
     VARIANT = "camera"
+    CONFIG_ENV = {"weights": "WZBENCH_BFPP_CAMERA_WEIGHTS", "backend": "WZBENCH_BACKEND"}
+
+    @classmethod
+    def weights_path(cls, weights: str | None) -> Path:
+        return weights_file(cls.VARIANT, weights)
 
     @classmethod
     def check_config(cls, config: dict) -> None:
-        """Before any route: no --agent-config keys (weights and backend come from WZBENCH_* variables), the
-        weights file exists and the backend name is known."""
-        check_config_keys(config, (), cls.__name__)
-        checked_int8(weights_file(cls.VARIANT), None)
+        """Before any route: the keys, the weights file, the backend and, for onnx_int8, its int8 graph."""
+        super().check_config(config)
+        checked_int8(cls.weights_path(config.get("weights")), config.get("backend"))
 
     @classmethod
     def weights_files(cls, config: dict) -> list[Path]:
-        weights = weights_file(cls.VARIANT)
-        return [weights] + [p for p in [checked_int8(weights, None)] if p is not None]
+        weights = cls.weights_path(config.get("weights"))
+        return [weights] + [p for p in [checked_int8(weights, config.get("backend"))] if p is not None]
 
     def __init__(self, variant: str = "camera", weights: str | None = None, threads: int = 1,
                  backend: str | None = None, **_):
@@ -74,7 +84,7 @@ class BFPPAgent:
         self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
                                DECODED_OUTPUTS, int8=int8)
         self.backend = "torch" if self.onnx is None else "onnx_int8" if int8 is not None else "onnx"
-        # recorded in each route's record (wzbench.agent.provenance_of): which weights drove it
+        # recorded in each route's record (wzbench.api.contract.provenance_of): which weights drove it
         extra = {"int8": int8.name, "int8_sha256": file_sha256(int8)} if int8 is not None else {}
         self.provenance = weights_provenance(self.weights, self.backend, decode_thresholds=dict(self.thresholds),
                                              **({"decode_merge": dict(self.merge)} if self.merge else {}), **extra)
@@ -176,9 +186,10 @@ class BFPPCameraAgent(BFPPAgent):
 
 
 class BFPPCameraLidarAgent(BFPPAgent):
-    """Registry `bfpp_lidar` / `bfpp_camlidar`."""
+    """Registry `bfpp_lidar` (alias `bfpp_camlidar`)."""
 
     VARIANT = "camera_lidar"
+    CONFIG_ENV = {"weights": "WZBENCH_BFPP_CAMERA_LIDAR_WEIGHTS", "backend": "WZBENCH_BACKEND"}
 
     def __init__(self, **kw):
         super().__init__(variant="camera_lidar", **kw)

@@ -40,7 +40,8 @@ def input_names(use_lidar: bool) -> tuple[str, ...]:
 
 def calibration_feeds(data: str | Path, limit: int, cfg) -> list[dict[str, np.ndarray]]:
     """`limit` evenly spread training frames as ONNX feeds (normalised image, LiDAR raster for camera+LiDAR)."""
-    from agents.bfpp.train import normalise, spread_dataset
+    from agents.bfpp.train import spread_dataset
+    from agents.training import normalise
 
     try:
         ds = spread_dataset(data, "train", limit, cfg)

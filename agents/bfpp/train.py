@@ -1,39 +1,28 @@
 """BF++ training: AdamW (wd 0.05), clipping 1.0, Gaussian image noise 0.02, validation each epoch with the
-open-loop metrics, checkpoints every epoch and `--resume`; the camera+LiDAR schedule of bfpp.md sec. 3.
+open-loop metrics, checkpoints every epoch and `--resume`; the camera+LiDAR schedule of docs/bfpp.md.
 
-    wzbench train bfpp --config tiny --data DATA --out RUN [--epochs N] [--resume]
-    wzbench train bfpp --config tiny --lidar --init RUN_CAM/best.pt --data DATA --out RUN_LIDAR
+    wzbench-train bfpp --config tiny --data DATA --out RUN [--epochs N] [--resume]
+    wzbench-train bfpp --config tiny --lidar --init RUN_CAM/best.pt --data DATA --out RUN_LIDAR
 """
 from __future__ import annotations
 
 import json
 import math
-import os
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, WeightedRandomSampler
+from torch.utils.data import DataLoader
 
 from agents.bfpp.decode import ANCHORS, decode, to_boundaries
 from agents.bfpp.loss import OBJECTNESS_TARGETS, bfpp_loss
 from agents.bfpp.model import BFPP, BFPPConfig, make_config, parameter_count
+from agents.training import (IMAGE_NOISE, EpochProgress, atomic_save, cosine_lr, epoch_order, normalise,
+                             order_loader, to_torch_targets)
 from wzbench.errors import InputError
 from wzbench.wave.dataset import ConcatWave, WaveDataset, collate, spread_indices
 
-IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406]).view(3, 1, 1)
-IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225]).view(3, 1, 1)
-IMAGE_NOISE = 0.02
 LIDAR_STAGE1_EPOCHS = 3  # epochs 0-2: LiDAR branch + gate only, at lr; then decoder/heads/refiner at lr / 4
-
-
-def normalise(image01: torch.Tensor) -> torch.Tensor:
-    return (image01 - IMAGENET_MEAN.to(image01)) / IMAGENET_STD.to(image01)
-
-
-def _to_torch_targets(t: dict) -> dict:
-    return {k: {kk: torch.as_tensor(vv, dtype=torch.float32) for kk, vv in v.items()} for k, v in t.items()}
 
 
 def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
@@ -51,14 +40,6 @@ def set_trainable(model: BFPP, stage: str) -> list[torch.nn.Parameter]:
                 p.requires_grad_(True)
         model.gate.requires_grad_(True)
     return [p for p in model.parameters() if p.requires_grad]
-
-
-def atomic_save(obj: dict, path: str | Path) -> None:
-    """torch.save through a temporary file beside `path`: a reader never sees a half-written checkpoint."""
-    path = Path(path)
-    tmp = path.with_suffix(".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def save_checkpoint(path: Path, model: BFPP, opt, epoch: int, step: int, history: list, extra: dict) -> None:
@@ -92,7 +73,7 @@ def evaluate(model: BFPP, loader, max_batches: int | None = None, objectness: st
         if max_batches is not None and bi >= max_batches:
             break
         out = model(normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None)
-        _, logs = bfpp_loss(out, [_to_torch_targets(t) for t in batch["targets"]], objectness=objectness,
+        _, logs = bfpp_loss(out, [to_torch_targets(t) for t in batch["targets"]], objectness=objectness,
                             match_objectness=match_objectness)
         for k, v in logs.items():
             sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
@@ -112,20 +93,6 @@ def multi_option_frames(ds) -> np.ndarray:
                 if b.get("boundary_type") == "driving_center_line"}
         out[i] = len(opts) >= 2
     return out
-
-
-def epoch_order(n: int, batch_size: int, generator: torch.Generator, weights: torch.Tensor | None = None
-                ) -> list[int]:
-    """The frame order of one epoch, exactly as a shuffling DataLoader (or, with `weights`, a weighted sampler
-    with replacement) driven by `generator` yields it; computed on indices, so no image is read. A run resumed
-    mid-epoch continues this list where its checkpoint stopped."""
-    if weights is None:
-        loader = DataLoader(range(n), batch_size=batch_size, shuffle=True, generator=generator, collate_fn=list)
-    else:
-        sampler = WeightedRandomSampler(weights, num_samples=n, replacement=True, generator=generator)
-        loader = DataLoader(range(n), batch_size=batch_size, sampler=sampler, collate_fn=list,
-                            generator=torch.Generator().manual_seed(0))  # not the global RNG (see train)
-    return [int(i) for b in loader for i in b]
 
 
 def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, batch_size: int = 12,
@@ -191,53 +158,40 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
                 log(f"oversampling {int(multi.sum())} two-option frames x{oversample_multi:g}")
             weights = torch.from_numpy(np.where(multi, float(oversample_multi), 1.0))
         order = epoch_order(len(train_ds), batch_size, g, weights)
-        done = 0  # batches of this epoch already trained (a mid-epoch checkpoint)
-        t0, sums, seen = time.time(), {}, 0
-        if partial is not None and partial["epoch"] == epoch:
-            done, sums, seen = partial["batches"], dict(partial["sums"]), partial["seen"]
-            t0 -= partial["seconds"]
+        progress = EpochProgress(epoch, partial)  # picks up a mid-epoch checkpoint of this epoch
         partial = None
-        # its own generator: iterating a loader must not draw from the global RNG (noise, dropout), or a run
-        # resumed mid-epoch would draw differently from the uninterrupted one
-        loader = DataLoader(train_ds, batch_size=batch_size, sampler=order[done * batch_size:], collate_fn=collate,
-                            num_workers=0, generator=torch.Generator().manual_seed(seed))
+        loader = order_loader(train_ds, order, progress.batches, batch_size, collate, seed)
         model.train()
         total_steps = epochs * math.ceil(len(order) / batch_size)
         try:
             from tqdm import tqdm
 
-            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=done,
-                      total=done + len(loader))
+            it = tqdm(loader, desc=f"epoch {epoch}", leave=False, mininterval=5, initial=progress.batches,
+                      total=progress.batches + len(loader))
         except ImportError:
             it = loader
         for batch in it:
-            # cosine decay over the whole run, on top of the stage's base rate
-            for group in opt.param_groups:
-                group["lr"] = stage_lr(epoch) * 0.5 * (1 + math.cos(math.pi * min(1.0, step / max(1, total_steps))))
+            for group in opt.param_groups:  # cosine decay over the whole run, on top of the stage's base rate
+                group["lr"] = cosine_lr(stage_lr(epoch), step, total_steps)
             image = batch["image"] + IMAGE_NOISE * torch.randn_like(batch["image"])
             outp = model(normalise(image.clamp(0, 1)), batch.get("raster") if cfg.use_lidar else None)
-            loss, logs = bfpp_loss(outp, [_to_torch_targets(t) for t in batch["targets"]], **loss_setting)
+            loss, logs = bfpp_loss(outp, [to_torch_targets(t) for t in batch["targets"]], **loss_setting)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], 1.0)
             opt.step()
             step += 1
-            seen += len(batch["targets"])
-            for k, v in logs.items():
-                sums[k] = sums.get(k, 0.0) + v * len(batch["targets"])
-            done += 1
+            progress.add(logs, len(batch["targets"]))
             if hasattr(it, "set_postfix"):
                 it.set_postfix(loss=f"{logs['total']:.2f}")
-            if save_every and done % save_every == 0 and done * batch_size < len(order):
+            if save_every and progress.batches % save_every == 0 and progress.batches * batch_size < len(order):
                 save_checkpoint(last, model, opt, epoch - 1, step, history,
-                                {**loss_setting,
-                                 "partial": {"epoch": epoch, "batches": done, "sums": sums, "seen": seen,
-                                             "seconds": time.time() - t0}})
-        train_logs = {k: v / max(seen, 1) for k, v in sums.items()}
+                                {**loss_setting, "partial": progress.state()})
+        train_logs, seen = progress.means(), progress.seen
         val = evaluate(model, DataLoader(val_ds, batch_size=batch_size, collate_fn=collate), val_batches,
                        **loss_setting)
         rec = {"epoch": epoch, **loss_setting, "train": train_logs, "val": val,
-               "seconds": time.time() - t0, "frames_per_hour": seen / max(1e-6, time.time() - t0) * 3600}
+               "seconds": progress.seconds(), "frames_per_hour": seen / max(1e-6, progress.seconds()) * 3600}
         history.append(rec)
         f1 = val["metrics"].get("overall", {}).get("0.5", {}).get("f1")
         log(f"epoch {epoch}: train {train_logs.get('total', 0):.3f} val {val['loss'].get('total', 0):.3f} "
@@ -248,13 +202,6 @@ def train(cfg: BFPPConfig, train_ds, val_ds, out_dir: str | Path, epochs: int, b
             save_checkpoint(out / "best.pt", model, opt, epoch, step, history, loss_setting)
         (out / "history.json").write_text(json.dumps(history, indent=1, default=float))
     return out / "best.pt"
-
-
-def export_weights(ckpt: str | Path, dest: str | Path) -> None:
-    """Strip the optimizer: a small file with config, weights and history for `agents/weights/`."""
-    ck = torch.load(ckpt, map_location="cpu", weights_only=False)
-    torch.save({"config": ck["config"], "model": ck["model"], "epoch": ck["epoch"], "history": ck["history"],
-                **{k: ck[k] for k in ("decode_thresholds", "decode_calibration") if k in ck}}, dest)
 
 
 def spread_dataset(data: str | Path, split: str | None, limit: int | None, cfg: BFPPConfig) -> WaveDataset:
@@ -287,9 +234,8 @@ def make_datasets(data: str, cfg: BFPPConfig, limit: int | None = None):
     return train_ds, WaveDataset(roots[0], "val", resolution=res, raster=cfg.use_lidar)
 
 
-def add_train_parser(subparsers) -> None:
-    p = subparsers.add_parser("train", help="train a model (bfpp, tfpp)")
-    sub = p.add_subparsers(dest="model", required=True)
+def add_parser(sub) -> None:
+    """`wzbench-train bfpp ...` (mounted by agents.train_cli)."""
     b = sub.add_parser("bfpp", help="train BF++-Camera or, with --lidar, BF++-Camera+LiDAR")
     b.add_argument("--config", default="tiny", help="tiny (CPU default) or full")
     b.add_argument("--data", required=True,
@@ -317,12 +263,6 @@ def add_train_parser(subparsers) -> None:
                    help="weight W of objectness in the lane / work-zone matching cost, distance (m) - W x "
                         "objectness (DETR's; 0 = distance only, the paper's)")
     b.set_defaults(func=cmd_train)
-    from agents.bf.train import add_bf_parsers  # bf, finetune, bf-ablation (agents/bf)
-
-    add_bf_parsers(sub)
-    from agents.tfpp.train import add_parser as add_tfpp_parser  # `wzbench-train tfpp ...`
-
-    add_tfpp_parser(sub)
 
 
 def cmd_train(args) -> int:
@@ -348,97 +288,3 @@ def cmd_train(args) -> int:
           args.threads, args.val_batches, oversample_multi=args.oversample_multi, save_every=args.save_every,
           objectness=args.objectness, match_objectness=args.match_objectness)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`wzbench-train bfpp ...` (kept outside `wzbench` so the harness never imports agents)."""
-    import argparse
-    import sys
-
-    from wzbench.cli import _Parser
-
-    parser = _Parser(prog="wzbench-train", description="train wzbench models")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_train_parser(sub)
-    add_predict_parser(sub)
-    from agents.bfpp.calibrate import add_calibrate_parser
-
-    add_calibrate_parser(sub)
-    from agents.bfpp.quantize import add_quantize_parser
-
-    add_quantize_parser(sub)
-    argv = list(argv if argv is not None else sys.argv[1:])
-    args = parser.parse_args(argv if argv[:1] in (["predict"], ["calibrate"], ["quantize"]) else ["train", *argv])
-    try:
-        return int(args.func(args) or 0)
-    except InputError as exc:
-        print(f"wzbench-train: error: {exc}", file=sys.stderr)
-        return 2
-    del argparse
-
-
-@torch.no_grad()
-def predict_dir(weights: str | Path, data: str | Path, split: str | None, out: str | Path,
-                limit: int | None = None, backend: str = "torch") -> int:
-    """Write one prediction JSON per frame (paper schema, with scores and anchors) for `wzbench openloop eval`.
-
-    `backend` torch runs eager batches of 16; onnx / onnx_int8 run the closed-loop agent's graph frame by frame."""
-    from wzbench.scenarios.layout_io import atomic_write_text
-
-    from agents.bfpp.calibrate import merge_of, thresholds_of
-    from agents.bfpp.decode import DECODED_OUTPUTS
-
-    model, ck = load_model(weights)
-    thresholds, merge = thresholds_of(ck), merge_of(ck)
-    ds = spread_dataset(data, split, limit, model.cfg)
-    graph = None if backend == "torch" else _agent_graph(Path(weights), model, backend)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    loader = DataLoader(ds, batch_size=16 if graph is None else 1, collate_fn=collate)
-    n = 0
-    for batch in loader:
-        image, raster = normalise(batch["image"]), batch.get("raster") if model.cfg.use_lidar else None
-        if graph is None:
-            res = model(image, raster)
-        else:
-            arrays = graph(image.numpy(), *([raster.numpy()] if raster is not None else []))
-            res = {k: torch.from_numpy(a) for k, a in zip(DECODED_OUTPUTS, arrays)}
-        for b, name in enumerate(batch["name"]):
-            ents = decode(res, b, obj_threshold=thresholds, merge=merge)
-            doc = {"image_name": f"{name}.png",
-                   "boundaries": to_boundaries(ents, traj_threshold=thresholds["trajectory"])}
-            doc["total_boundaries"] = len(doc["boundaries"])
-            atomic_write_text(out / f"{name}.json", json.dumps(doc))
-            n += 1
-    return n
-
-
-def _agent_graph(weights: Path, model: BFPP, backend: str):
-    """The ONNX Runtime graph the closed-loop agent runs for `weights` under `backend` (onnx or onnx_int8)."""
-    from agents.bfpp.quantize import checked_int8
-    from agents.bfpp.decode import DECODED_OUTPUTS
-    from agents.onnx_backend import onnx_model
-
-    if backend not in ("onnx", "onnx_int8"):
-        raise InputError("--backend", backend, "allowed: torch, onnx, onnx_int8")
-    h, w = model.cfg.image_height, model.cfg.image_width
-    example = tuple(torch.zeros(1, 3, h, w) for _ in range(2 if model.cfg.use_lidar else 1))
-    return onnx_model(backend, weights, model, example, ("image", "lidar")[:len(example)], DECODED_OUTPUTS,
-                      int8=checked_int8(weights, backend))
-
-
-def add_predict_parser(subparsers) -> None:
-    p = subparsers.add_parser("predict", help="write BF++ predictions in the paper's schema for openloop eval")
-    p.add_argument("--weights", required=True)
-    p.add_argument("--data", required=True)
-    p.add_argument("--split", default=None, help="train / val / ood (default: all frames)")
-    p.add_argument("--out", required=True)
-    p.add_argument("--limit", type=int, default=None, help="an evenly spread subset of N frames")
-    p.add_argument("--backend", default="torch", choices=("torch", "onnx", "onnx_int8"),
-                   help="eager torch (default) or the closed-loop agent's ONNX Runtime graph, fp32 or int8")
-    p.set_defaults(func=lambda a: print(f"wrote {predict_dir(a.weights, a.data, a.split, a.out, a.limit, a.backend)}"
-                                        f" predictions to {a.out}") or 0)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -8,7 +8,7 @@ from dataclasses import replace
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
-from wzbench.wave import schema as S
+from wzbench.wave import schema
 
 
 def _list_arg(value: str, allowed: tuple[str, ...], name: str) -> tuple[str, ...]:
@@ -36,7 +36,7 @@ def _resolution(value: str) -> tuple[int, int]:
 def _add_frame_args(p: argparse.ArgumentParser) -> None:
     """The arguments `wave generate` and `wave dagger` share (which layouts, conditions, camera, output)."""
     p.add_argument("--towns", default="town01,town10", help="comma list or all (default town01,town10)")
-    p.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(S.CONDITIONS)})")
+    p.add_argument("--conditions", default="all", help=f"comma list or all ({', '.join(schema.CONDITIONS)})")
     p.add_argument("--devices", default="all", help="main device types, comma list or all")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
@@ -63,6 +63,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                        description="An agent drives the dataset's layouts closed loop; its poses are rendered and "
                                    "annotated like replay frames (wzbench.wave.dagger).")
     d.add_argument("--agent", default="bfpp_cam", help="registered agent or file.py:Class (default bfpp_cam)")
+    d.add_argument("--agent-config", default=None, metavar="JSON|FILE",
+                   help="the agent's config, e.g. '{\"weights\": \"runs/x/bfpp_cam_tiny.pt\"}' (as for wzbench run)")
     d.add_argument("--families", default="all", help=f"comma list or all ({', '.join(M.FAMILIES)})")
     d.add_argument("--splits", default="train,val", help="dataset splits whose layouts are driven (default train,val)")
     d.add_argument("--rollouts", type=int, default=2, help="rollouts per layout, each its own condition (default 2)")
@@ -137,7 +139,7 @@ def _gen_config(args, replays: int = 1):
     if not args.frame_dt > 0:
         raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
     cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
-                    conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
+                    conditions=_list_arg(args.conditions, schema.CONDITIONS, "--conditions"),
                     devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
                     layouts_per_town=args.layouts_per_town, replays=replays, seed=args.seed, width=w, height=h,
                     frame_dt=args.frame_dt, sensors=not args.no_sensors)
@@ -149,7 +151,8 @@ def _gen_config(args, replays: int = 1):
 
 
 def cmd_dagger(args) -> int:
-    from wzbench.agent import resolve_agent
+    from wzbench.api.config import parse_agent_config
+    from wzbench.api.registry import resolve_agent
     from wzbench.wave.dagger import RolloutConfig, generate
     from wzbench.wave.generate import WorkerDied
 
@@ -161,10 +164,12 @@ def cmd_dagger(args) -> int:
         if not getattr(args, name) > 0:
             raise InputError(f"--{name.replace('_', '-')}", "value", f"must be > 0, got {getattr(args, name)}")
     splits = _list_arg(args.splits, ("train", "val", "ood"), "--splits")
-    resolve_agent(args.agent)  # a bad name fails here, before any worker starts
+    spec = resolve_agent(args.agent)  # a bad name or config fails here, before any worker starts
+    spec.check_config(spec.config(parse_agent_config(args.agent_config)))
     rc = RolloutConfig(agent=args.agent, families=_list_arg(args.families, M.FAMILIES, "--families"),
                        rollouts=args.rollouts, stuck_s=args.stuck_s, max_s=args.max_s, splits=splits,
-                       takeovers=args.takeovers, takeover_s=args.takeover_s, still_frames=args.still_frames)
+                       takeovers=args.takeovers, takeover_s=args.takeover_s, still_frames=args.still_frames,
+                       agent_config=args.agent_config)
     try:
         m = generate(cfg, rc, args.out, workers=args.workers, progress=sys.stderr.isatty())
     except WorkerDied as exc:
@@ -198,7 +203,7 @@ def cmd_check(args) -> int:
     for f in files:
         if f.name in ("manifest.json", "splits.json"):
             continue
-        probs = S.validate_annotation(json.loads(f.read_text()), str(f))
+        probs = schema.validate_annotation(json.loads(f.read_text()), str(f))
         for pr in probs[:3]:
             print(pr)
         bad += bool(probs)
