@@ -230,7 +230,7 @@ def test_a_route_file_cannot_name_a_file_outside_the_layouts_folder(tmp_path):
     assert str(xml) in line and "route 0.scenario.layout" in line and "../../../../etc/passwd" in line
     assert not (tmp_path / "out").exists()
     line = one_error_line(cli("scenarios", "validate", xml))
-    assert "route 0.scenario.layout" in line and "^[a-z0-9][a-z0-9_]*$" in line
+    assert "route 0.scenario.layout" in line and "^[A-Za-z0-9][A-Za-z0-9_.-]*$" in line  # no slash, no leading dot
 
 
 @pytest.mark.parametrize("agent", ["/no/such.py:Agent", f"{HERE}:NoSuchClass"])

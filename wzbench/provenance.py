@@ -31,13 +31,14 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def catalogue_sha256(routes_file: str | Path) -> str:
+def catalogue_sha256(routes_file: str | Path, layouts_dir: str | Path | None = None) -> str:
     """sha256 over the route file's bytes and, in id order, each layout id it names and that layout file's bytes
-    (a missing layout file counts as empty: the run refuses it anyway)."""
+    (a missing layout file counts as empty: the run refuses it anyway). Layouts are read from `layouts_dir`
+    (default: the route file's `layouts/` folder)."""
     routes_file = Path(routes_file)
     h = hashlib.sha256(routes_file.read_bytes())
     ids = sorted({el.get("value") for el in ET.parse(routes_file).getroot().iter("layout") if el.get("value")})
-    root = layouts_dir_of(routes_file)
+    root = Path(layouts_dir) if layouts_dir is not None else layouts_dir_of(routes_file)
     for lid in ids:
         path = layout_path(lid, root, str(routes_file), "layout")
         h.update(lid.encode() + b"\0")
@@ -91,12 +92,14 @@ def cpu_info() -> dict:
             "flags": [f for f in CPU_FLAGS if f in flags]}
 
 
-def run_provenance(routes_file: str | Path, weights: list[str | Path] = ()) -> dict:
-    """The provenance object of a run over `routes_file` by an agent driving with the files `weights`."""
+def run_provenance(routes_file: str | Path, weights: list[str | Path] = (),
+                   layouts_dir: str | Path | None = None) -> dict:
+    """The provenance object of a run over `routes_file` (layouts in `layouts_dir`, default the route file's
+    `layouts/`) by an agent driving with the files `weights`."""
     return {
         "wzbench_version": __version__,
         "git": git_state(),
-        "catalogue_sha256": catalogue_sha256(routes_file),
+        "catalogue_sha256": catalogue_sha256(routes_file, layouts_dir),
         "weights": {Path(w).name: file_sha256(w) for w in weights},
         "python": platform.python_version(),
         "packages": package_versions(),

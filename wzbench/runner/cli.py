@@ -22,6 +22,8 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
                    help="registered name (expert, map_follower, bfpp_cam, ...) or path/to/file.py[:ClassName] "
                         "(a wzbench agent, or a Leaderboard 2.0 agent run unchanged: docs/leaderboard.md)")
     p.add_argument("--routes", default=ROUTES_DEFAULT, help=f"Bench2Drive route XML (default {ROUTES_DEFAULT})")
+    p.add_argument("--layouts", default=None,
+                   help="folder of the layouts the route file names (default: the route file's layouts/ folder)")
     p.add_argument("--route-ids", default=None, help="subset of route ids and ranges, e.g. '0-11,40' (default: all)")
     p.add_argument("--out", default=None, help="output folder (default results/<agent>)")
     p.add_argument("--repetitions", type=int, default=1, help="runs per route, each with its own recorded seed")
@@ -50,7 +52,7 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
 def run_command(args) -> int:
     from wzbench.runner.run import RunOptions, run_benchmark
 
-    opts = RunOptions(agent=args.agent, routes=args.routes, out=args.out, route_ids=args.route_ids,
+    opts = RunOptions(agent=args.agent, routes=args.routes, layouts=args.layouts, out=args.out, route_ids=args.route_ids,
                       repetitions=args.repetitions, seed=args.seed, workers=args.workers, executor=args.executor,
                       address=args.address, resume=args.resume, videos=args.videos, tick_cap=args.tick_cap,
                       agent_config=args.agent_config, agent_timeout=args.agent_timeout,

@@ -32,6 +32,7 @@ MAX_RERUNS = 2  # extra attempts for `Simulation crashed`
 class RunOptions:
     agent: str
     routes: str = "scenarios/workzoneplan228.xml"
+    layouts: str | None = None  # folder of the layouts the route file names (default: <routes dir>/layouts)
     out: str | None = None
     route_ids: str | None = None
     repetitions: int = 1
@@ -114,7 +115,7 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
     from wzbench.scenarios.routes_xml import load_routes
 
     entries = load_routes(o.routes, o.route_ids)
-    layouts_dir = layouts_dir_of(o.routes)
+    layouts_dir = Path(o.layouts) if o.layouts else layouts_dir_of(o.routes)
     config = agent.config(_agent_config(o.agent_config))
     agent.check_config(config)
     meta_cache: dict[str, dict] = {}
@@ -181,12 +182,14 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     agent = resolve_agent(o.agent)
     if not Path(o.routes).is_file():
         raise InputError(o.routes, "<file>", "route file not found")
+    if o.layouts is not None and not Path(o.layouts).is_dir():
+        raise InputError("--layouts", o.layouts, "no such folder (a folder of <layout_id>.json files)")
     tasks, schedule = build_schedule(o, agent)
     if (out / RESULTS).exists() and not o.resume:
         raise InputError(str(out / RESULTS), "<file>", "results already exist; pass --resume to continue them "
                          "or choose another --out")
     weights = agent.weights_files(tasks[0].agent_config) if tasks else []
-    provenance = run_provenance(o.routes, weights)
+    provenance = run_provenance(o.routes, weights, o.layouts)
     with OutDirLock(out):
         remove_stale_temp(out, (RESULTS, ROUTES_CSV, SUMMARY, OLD_SUMMARY))
         return _run_locked(o, tasks, schedule, provenance)

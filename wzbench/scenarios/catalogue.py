@@ -1,15 +1,19 @@
 """The closed-loop catalogue: 76 layouts (12 per town01-05, 16 in town10) x 3 weathers = 228 routes.
 
-`build_catalogue(out_dir)` is deterministic: the same code writes byte-identical files.
+The catalogue is 76 layout specs, `scenarios/specs/<layout_id>.json` (wzbench.scenarios.spec);
+`build_catalogue_layouts()` compiles them and `write_catalogue(out_dir, layouts)` writes layouts, route XML and
+atlas. Deterministic: the same specs and code write byte-identical files.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
 from wzbench.scenarios.layout_io import atomic_write_text, layout_to_json
 from wzbench.scenarios.recipes import build_layout
+from wzbench.scenarios.spec import LayoutSpec, build_from_spec, load_spec
 
 CATALOGUE_SEED = 2026
 # families per town (work-zone-geometry.md sec. 5-6; paper Table S-A3 for town01)
@@ -27,6 +31,7 @@ TOWN_FAMILIES: dict[str, list[tuple[str, int]]] = {
                ("open_lane_straight", 2), ("straight_within_lane", 2), ("fork", 1)],
 }
 MAX_ATTEMPTS = 50
+SPEC_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "specs"
 
 
 def catalogue_plan() -> list[tuple[str, str, int]]:
@@ -42,14 +47,16 @@ def layout_seed(index: int, attempt: int) -> int:
     return CATALOGUE_SEED * 100_000 + index * 100 + attempt
 
 
-def build_catalogue_layouts(base_seed: int | None = None) -> list[M.Layout]:
-    """Generate the 76 layouts. Each layout uses the first seed whose draw passes the validator.
+def search_catalogue_specs(base_seed: int | None = None) -> list[dict]:
+    """The catalogue's specs as first found: each layout takes the first seed whose draw passes the validator.
 
-    The device type of layout k cycles through the nine types so that all of them appear.
+    The device type asked of layout k cycles through the nine types so that all of them appear; a family that
+    cannot place the asked type substitutes one, and the spec then names the placed type as `device_type` and the
+    asked one as `draw_device_type` (the seed's draws depend on it).
     """
-    layouts = []
+    specs = []
     for index, (town, family, k) in enumerate(catalogue_plan()):
-        device_type = M.DEVICE_TYPES[(index * 4) % len(M.DEVICE_TYPES)]
+        device_type = M.CHANNELISING_TYPES[(index * 4) % len(M.CHANNELISING_TYPES)]
         for attempt in range(MAX_ATTEMPTS):
             seed = layout_seed(index, attempt) if base_seed is None else base_seed * 100_000 + index * 100 + attempt
             try:
@@ -60,8 +67,41 @@ def build_catalogue_layouts(base_seed: int | None = None) -> list[M.Layout]:
                 continue
         else:
             raise RuntimeError(f"no valid draw for {town} {family} {k} in {MAX_ATTEMPTS} attempts")
-        layouts.append(layout)
-    return layouts
+        zone = {"device_type": layout.device_type}
+        if layout.device_type != device_type:
+            zone["draw_device_type"] = device_type
+        specs.append({"layout_id": layout.layout_id, "index": index, "town_style": town, "family": family,
+                      "seed": seed, "work_zone": zone})
+    return specs
+
+
+def spec_text(spec: dict) -> str:
+    return json.dumps(spec, indent=1) + "\n"
+
+
+def write_specs(out_dir: str | Path, specs: list[dict]) -> None:
+    for spec in specs:
+        atomic_write_text(Path(out_dir) / f"{spec['layout_id']}.json", spec_text(spec))
+
+
+def load_catalogue_specs(spec_dir: str | Path = SPEC_DIR) -> list[LayoutSpec]:
+    """The catalogue's specs (one file per layout) in index order; InputError for a missing or bad index."""
+    files = sorted(Path(spec_dir).glob("*.json"))
+    if not files:
+        raise InputError(str(spec_dir), "<folder>", "no layout specs (*.json) here")
+    specs = [load_spec(f) for f in files]
+    for s in specs:
+        if s.index is None:
+            raise InputError(s.source, "index", "catalogue specs need an index (route ids 3k, 3k+1, 3k+2)")
+    specs.sort(key=lambda s: s.index)
+    if [s.index for s in specs] != list(range(len(specs))):
+        raise InputError(str(spec_dir), "index", "catalogue spec indices must be 0..N-1, each once")
+    return specs
+
+
+def build_catalogue_layouts(spec_dir: str | Path = SPEC_DIR) -> list[M.Layout]:
+    """Compile the catalogue's specs (scenarios/specs/) into layouts, in index order."""
+    return [build_from_spec(s) for s in load_catalogue_specs(spec_dir)]
 
 
 def write_catalogue(out_dir: str | Path, layouts: list[M.Layout], atlas: bool = True) -> None:

@@ -1,4 +1,4 @@
-"""`wzbench scenarios build|validate`."""
+"""`wzbench scenarios build|author|validate|opendrive|stats`."""
 from __future__ import annotations
 
 import argparse
@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from wzbench.errors import InputError
+from wzbench.scenarios import model as M
 from wzbench.scenarios.layout_io import load_layout
 
 DEFAULT_DIR = Path("scenarios")
@@ -14,10 +15,23 @@ DEFAULT_DIR = Path("scenarios")
 def add_parser(subparsers) -> None:
     sc = subparsers.add_parser("scenarios", help="build or validate the work-zone scenario catalogue")
     sub = sc.add_subparsers(dest="scenarios_cmd", required=True)
-    b = sub.add_parser("build", help="generate the 76 layouts, their OpenDRIVE maps, the 228-route XML and the atlas")
+    b = sub.add_parser("build", help="compile the catalogue's specs (scenarios/specs) into the 76 layouts, their "
+                                     "OpenDRIVE maps, the 228-route XML and the atlas")
+    b.add_argument("--specs", default=str(DEFAULT_DIR / "specs"), help="folder of catalogue specs (default: "
+                                                                       "scenarios/specs)")
     b.add_argument("--out", default=str(DEFAULT_DIR), help="output folder (default: scenarios)")
     b.add_argument("--no-atlas", action="store_true", help="skip the atlas pictures")
     b.set_defaults(func=cmd_build)
+    a = sub.add_parser("author", help="compile your own layout specs (JSON or YAML) into layouts, a route file "
+                                      "and atlas pictures, and validate them (docs/authoring.md)")
+    a.add_argument("specs", nargs="+", help="layout spec files (.json, .yaml/.yml) or folders of them")
+    a.add_argument("--out", required=True, help="output folder: layouts/<layout_id>.json, routes.xml, atlas/, "
+                                                "opendrive/")
+    a.add_argument("--weathers", default=",".join(M.WEATHER_IDS),
+                   help=f"comma-separated weathers, one route per layout and weather (default: "
+                        f"{','.join(M.WEATHER_IDS)})")
+    a.add_argument("--no-atlas", action="store_true", help="skip the atlas pictures")
+    a.set_defaults(func=cmd_author)
     v = sub.add_parser("validate", help="check layouts and routes against the MUTCD and corridor rules")
     v.add_argument("paths", nargs="*", help="layout JSON files, folders of them, or route XML files "
                                             "(default: scenarios/layouts and scenarios/workzoneplan228.xml)")
@@ -52,12 +66,36 @@ def cmd_build(args: argparse.Namespace) -> int:
     from wzbench.scenarios.catalogue import build_catalogue_layouts, write_catalogue
     from wzbench.scenarios.opendrive import write_all
 
-    layouts = build_catalogue_layouts()
+    layouts = build_catalogue_layouts(args.specs)
     write_catalogue(args.out, layouts, atlas=not args.no_atlas)
-    write_all(layouts, Path(args.out) / "opendrive")
+    # the maps are written from the layout files as stored (rounded), like `scenarios opendrive`
+    write_all([load_layout(Path(args.out) / "layouts" / f"{lay.layout_id}.json") for lay in layouts],
+              Path(args.out) / "opendrive")
     print(f"wrote {len(layouts)} layouts, their OpenDRIVE maps and {3 * len(layouts)} routes to {args.out}")
     return cmd_validate(argparse.Namespace(paths=[str(Path(args.out) / "layouts"),
                                                    str(Path(args.out) / "workzoneplan228.xml")]))
+
+
+def cmd_author(args: argparse.Namespace) -> int:
+    from wzbench.scenarios.author import author
+
+    weathers = parse_weathers(args.weathers)
+    files, routes_file = author(args.specs, args.out, weathers, atlas=not args.no_atlas)
+    print(f"wrote {len(files)} layouts, {routes_file} ({len(files) * len(weathers)} routes), atlas and OpenDRIVE "
+          f"to {args.out}")
+    return cmd_validate(argparse.Namespace(paths=[*map(str, files), str(routes_file)]))
+
+
+def parse_weathers(text: str) -> tuple[str, ...]:
+    names = [w.strip() for w in str(text).split(",") if w.strip()]
+    if not names:
+        raise InputError("--weathers", repr(text), f"empty (allowed: a comma list of {', '.join(M.WEATHER_IDS)})")
+    for w in names:
+        if w not in M.WEATHER_IDS:
+            raise InputError("--weathers", w, f"unknown weather (allowed: {', '.join(M.WEATHER_IDS)})")
+    if len(set(names)) != len(names):
+        raise InputError("--weathers", text, "a weather is named twice")
+    return tuple(w for w in M.WEATHER_IDS if w in names)
 
 
 def _collect(paths: list[str]) -> tuple[list[Path], list[Path]]:

@@ -3,9 +3,9 @@
 `load_layout(path)` either returns a fully typed :class:`Layout` or raises :class:`InputError` naming the
 file, the field path (e.g. ``devices[3].type``) and what is allowed.
 
-Layout ids become file names by one rule only, :func:`layout_path`: an id matches ``^[a-z0-9][a-z0-9_]*$`` and
-names ``<id>.json`` directly in a layouts folder (a route file's folder is ``<xml dir>/layouts``), so no id can
-reach a file outside that folder.
+Layout ids become file names by one rule only, :func:`layout_path`: an id matches ``^[A-Za-z0-9][A-Za-z0-9_.-]*$``
+(no slash, no leading dot) and names ``<id>.json`` directly in a layouts folder (a route file's folder is
+``<xml dir>/layouts`` unless `wzbench run --layouts` names another), so no id can reach a file outside that folder.
 """
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ from wzbench.errors import InputError
 from wzbench.scenarios import model as M
 
 _FLOAT_DIGITS = 4
-LAYOUT_ID_RULE = "^[a-z0-9][a-z0-9_]*$"
-_LAYOUT_ID = re.compile(r"[a-z0-9][a-z0-9_]*")
+LAYOUT_ID_RULE = "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+_LAYOUT_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 LAYOUTS_FOLDER = "layouts"
 
 # enumerated string fields: (dataclass, field) -> allowed values

@@ -34,6 +34,7 @@ DEVICE_SIZES: dict[str, tuple[float, float, float]] = {
     "constant_slope_barrier": (1.07, 0.6, 6.1),
 }
 DEVICE_TYPES = tuple(DEVICE_SIZES)
+CHANNELISING_TYPES = DEVICE_TYPES  # the types a layout's `device_type` label may name (its main channelising device)
 POINT_DEVICES = ("traffic_cone", "drum", "type3_barricade", "vertical_panel")
 LINE_DEVICES = ("fence_panel", "movable_barrier", "jersey_barrier", "fshape_barrier", "constant_slope_barrier")
 # CARLA-style blueprint names used in collision messages

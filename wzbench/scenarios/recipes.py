@@ -6,6 +6,7 @@ that a caller overrides are range-checked; impossible requests raise :class:`Inp
 """
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,15 @@ PARAM_RANGES = {
     "face_gap": (0.2, 1.0),
 }
 MIN_LANES = {"lane_closure_merge": 2, "exit_ramp": 2}
+# longitudinal buffer of each family as a fraction of B (Table 6C-2 stopping sight distance; MUTCD 6C.06 makes the
+# buffer optional): the recipe builds B x U(1.0, 1.2) x fraction; the validator requires >= fraction x B.
+# The fork has no longitudinal buffer (a single device at the gore nose).
+BUFFER_FRACTION: dict[str, float | None] = {
+    "lane_closure_merge": 1.0, "lane_shift_return": 0.5, "merge_detour_return": 0.5, "straight_within_lane": 0.3,
+    "open_lane_straight": 0.5, "exit_ramp": 0.6, "fork": None,
+}
+# minimum curve radius for a speed: v^2 / (g (e + f)) with e + f = 0.28 (superelevation plus side friction)
+CURVE_E_PLUS_F = 0.28
 
 
 @dataclass
@@ -103,23 +113,31 @@ def _offset(dtype: str, gap: float) -> float:
 class _Plan:
     """Shared state of one recipe run."""
 
-    def __init__(self, town: str, family: str, seed: int, overrides: dict, device_type: str | None):
+    def __init__(self, town: str, family: str, seed: int, overrides: dict, device_type: str | None,
+                 road_spec: dict | None = None, zone_spec: dict | None = None, source: str = "recipe parameters"):
         if town not in STYLES:
             raise InputError("recipe parameters", "town", f"unknown value {town!r} (allowed: {', '.join(M.TOWNS)})")
         if family not in M.FAMILIES:
             raise InputError("recipe parameters", "family",
                              f"unknown value {family!r} (allowed: {', '.join(M.FAMILIES)})")
         self.town, self.family, self.seed = town, family, seed
+        self.source = source
+        self.asked = set(overrides)  # recipe parameters the caller set (honoured or refused, never clamped)
+        self.road_spec, self.zone = dict(road_spec or {}), dict(zone_spec or {})
         self.rng = np.random.default_rng(seed)
         style = STYLES[town]
         need = MIN_LANES.get(family, 1)
-        if max(style.lanes_per_direction) < need:
+        if max(style.lanes_per_direction) < need and "lanes_per_direction" not in self.road_spec:
             raise InputError("recipe parameters", "family",
                              f"{family} needs >= {need} lanes per direction; {town} has "
                              f"{max(style.lanes_per_direction)}")
         one_way = family in ("fork", "exit_ramp") or style.freeway
+        if "two_way" in self.road_spec:
+            one_way = not self.road_spec["two_way"]
         min_shoulder = 1.0 if family in ("lane_shift_return", "straight_within_lane") else 0.0
         self.road = draw_road(style, self.rng, one_way=one_way, min_lanes=need, min_shoulder=min_shoulder)
+        if self.road_spec:
+            self.road = apply_road_spec(self.road, self.road_spec, family, source)
         self.p = draw_params(self.rng, family, self.road, device_type, overrides)
         r = self.road
         self.v = r.speed
@@ -127,15 +145,97 @@ class _Plan:
         self.taper_spacing = mutcd.taper_spacing_max(self.v)
         self.tangent_spacing = mutcd.tangent_spacing_max(self.v)
         self.buffer = mutcd.buffer_length(self.v) * float(self.rng.uniform(1.0, 1.2))
+        if "buffer_length" in self.zone:
+            frac = BUFFER_FRACTION[family]
+            need = frac * mutcd.buffer_length(self.v)
+            if self.zone["buffer_length"] < need - 1e-9:
+                raise InputError(source, "work_zone.buffer_length_m",
+                                 f"{self.zone['buffer_length']} m is below {family}'s rule {frac:g} B = {need:.1f} m at "
+                                 f"{self.v / mutcd.MPH:.0f} mph (MUTCD Table 6C-2) (allowed: {need:.1f}-400)")
         self.lane_change = max(30.0, 3.2 * r.zone_speed)
         self.approach = float(self.rng.uniform(200, 280) if style.freeway else self.rng.uniform(110, 160))
         rtype = mutcd.road_type(self.v, style.freeway, style.urban)
         self.signs = mutcd.SIGN_SPACING[rtype]
         self.rtype = rtype
 
+    def buf(self, family: str) -> float:
+        """Longitudinal buffer length of `family`: the spec's buffer_length_m, else the drawn B x fraction."""
+        if "buffer_length" in self.zone:
+            return float(self.zone["buffer_length"])
+        return self.buffer * BUFFER_FRACTION[family]
+
+    def reference(self, style, rng, upstream: float, zone: float, downstream: float,
+                  straight_zone: bool = False) -> list[M.RefSegment]:
+        """The reference line's pieces: the town style's (always drawn, so the seed's other draws do not move),
+        replaced by the spec's curve sections when it gives them (a straight piece completes the road)."""
+        segs = reference_segments(style, rng, upstream, zone, downstream, straight_zone=straight_zone)
+        curves = self.road_spec.get("curves")
+        if curves is None:
+            return segs
+        need = sum(seg.length for seg in segs)
+        out = [M.RefSegment("straight" if not radius else "arc", float(need if length is None else length),
+                            0.0 if not radius else 1.0 / float(radius)) for length, radius in curves]
+        have = sum(seg.length for seg in out)
+        if have < need:
+            out.append(M.RefSegment("straight", float(need - have), 0.0))
+        return out
+
     def stations_start(self) -> float:
         """Station of the transition (first taper): room for all three advance signs upstream."""
         return sum(self.signs) + 40.0
+
+
+def apply_road_spec(road: RoadDraw, spec: dict, family: str, source: str) -> RoadDraw:
+    """The drawn road with the spec's road values put in; InputError (naming `source` and the spec key) for a value
+    the family cannot use."""
+    import dataclasses
+
+    changes = {}
+    if "speed_mph" in spec:
+        v = float(spec["speed_mph"])
+        changes.update(speed=mutcd.mph(v), zone_speed=mutcd.mph(max(20.0, v - 10.0)))
+    if "lanes_per_direction" in spec:
+        n, need = int(spec["lanes_per_direction"]), MIN_LANES.get(family, 1)
+        if n < need:
+            raise InputError(source, "road.lanes_per_direction", f"{family} needs >= {need} lanes per direction, got {n}"
+                                                                 f" (allowed: {need}-5)")
+        changes["lanes_per_direction"] = n
+    if "lane_width" in spec:
+        changes["lane_width"] = float(spec["lane_width"])
+    if "two_way" in spec:
+        if spec["two_way"] and family in ("fork", "exit_ramp"):
+            raise InputError(source, "road.two_way", f"{family} is built on a one-way carriageway (allowed: false)")
+        changes["two_way"] = bool(spec["two_way"])
+    two_way = changes.get("two_way", road.two_way)
+    if "median" in spec:
+        if spec["median"] > 0 and not two_way:
+            raise InputError(source, "road.median_m", f"a median needs a two-way road, got {spec['median']} "
+                                                      "(allowed: 0 on a one-way road)")
+        changes["median"] = float(spec["median"])
+    elif not two_way:
+        changes["median"] = 0.0
+    for key, name in (("shoulder_right", "shoulder_right_m"), ("shoulder_left", "shoulder_left_m")):
+        if key in spec:
+            changes[key] = float(spec[key])
+    if family in ("lane_shift_return", "straight_within_lane"):
+        for key in ("shoulder_right", "shoulder_left"):
+            if key in spec and spec[key] < 1.0:
+                raise InputError(source, f"road.{key}_m", f"{family} needs a shoulder >= 1.0 m, got {spec[key]} "
+                                                          "(allowed: 1.0-4.0)")
+    out = dataclasses.replace(road, **changes)
+    curves = spec.get("curves")
+    if curves:
+        r_min = max(30.0, out.speed**2 / (9.81 * CURVE_E_PLUS_F))
+        reach = max(abs(out.left_edge - out.shoulder_left), out.forward_right_edge + out.shoulder_right) + 10.0
+        for i, (_length, radius) in enumerate(curves):
+            if radius and abs(radius) < max(r_min, reach):
+                key = spec.get("curve_key", "road.curve_radius_m")
+                where = key if key == "road.curve_radius_m" else f"{key}[{i}].radius_m"
+                raise InputError(source, where, f"|radius| {abs(radius)} m is below the minimum "
+                                                f"{max(r_min, reach):.0f} m for {out.speed / mutcd.MPH:.0f} mph "
+                                                f"(v^2 / (g (e + f)), e + f = {CURVE_E_PLUS_F}) (allowed: "
+                                                f">= {max(r_min, reach):.0f}, or 0 for straight)")
+    return out
 
 
 def _lanes(b: LayoutBuilder, r: RoadDraw, forward_profiles: dict[int, Profile] | None = None,
@@ -181,7 +281,14 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
     opt = next(o for o in b.options if o.option_id == route_option)
     route = make_route(opt, [(d - s_route0, c) for d, c in command_marks], trigger_s=max(5.0, s_t0 - 60 - s_route0))
     r = plan.road
-    if r.style.parked_cars and r.shoulder_right >= 2.0:
+    parked = plan.zone.get("parked_cars", r.style.parked_cars)
+    if parked and r.shoulder_right < 2.0:
+        if "parked_cars" in plan.zone:
+            raise InputError(plan.source, "props.parked_cars", f"parked cars need a right shoulder >= 2.0 m, the road "
+                                                               f"has {r.shoulder_right:.2f} m (allowed: false, or "
+                                                               "shoulder_right_m >= 2.0)")
+        parked = False
+    if parked:
         d = r.forward_right_edge + r.shoulder_right / 2
         for s in np.arange(s_route0 + 10, s_t0 - 40, 12.0):
             if plan.rng.random() < 0.5:
@@ -209,9 +316,18 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
         "road_type": plan.rtype, **p.extra,
     }
     return M.Layout(schema_version=M.SCHEMA_VERSION, layout_id=layout_id, index=index, town=plan.town,
-                    family=plan.family, seed=plan.seed, device_type=p.device_type, road=road, work_zone=wz,
+                    family=plan.family, seed=plan.seed, device_type=placed_label(p.device_type, b.devices), road=road, work_zone=wz,
                     devices=b.devices, props=b.props, corridor=b.corridor, trajectory_options=b.options,
                     route=route, traffic=b.traffic, params=params)
+
+
+def placed_label(wanted: str, devices: list[M.Device]) -> str:
+    """The layout's `device_type` label: the type asked for when it is placed, else the type most placed along the
+    work space (a family that cannot place a type substitutes drums or cones; the label says so)."""
+    if any(d.type == wanted for d in devices):
+        return wanted
+    work = Counter(d.type for d in devices if d.element == "work_space") or Counter(d.type for d in devices)
+    return work.most_common(1)[0][0]
 
 
 def _merge_polys(polys: list[np.ndarray]) -> np.ndarray:
@@ -235,6 +351,38 @@ def _lead(b: LayoutBuilder, plan: _Plan, option_id: str) -> None:
 
 # ---- families ------------------------------------------------------------------------------------
 
+def closed_lane_indices(names: list[str], n: int, side: str | None, source: str) -> tuple[list[int], str]:
+    """Spec closed_lanes -> (lane indices, side). Names: "right"/"left" (outermost lane on that side), "right2"/
+    "left2" (the second), or a map lane id "f<i>" (0 = leftmost); 1 or 2 adjacent lanes on one side, one lane open."""
+    key = "work_zone.closed_lanes"
+    allowed = ["right", "right2", "left", "left2"] + [f"f{i}" for i in range(n)]
+    idx = []
+    for name in names:
+        word = {"right": n - 1, "right2": n - 2, "left": 0, "left2": 1}
+        if name in word:
+            idx.append(word[name])
+        elif isinstance(name, str) and name[:1] == "f" and name[1:].isdigit() and int(name[1:]) < n:
+            idx.append(int(name[1:]))
+        else:
+            raise InputError(source, key, f"unknown lane {name!r} on a {n}-lane carriageway (allowed: "
+                                          f"{', '.join(allowed)})")
+    idx = sorted(set(idx))
+    if not 1 <= len(idx) <= min(2, n - 1):
+        raise InputError(source, key, f"{names!r} closes {len(idx)} of {n} lanes (allowed: 1 to {min(2, n - 1)} "
+                                      "lanes, one left open)")
+    if idx == list(range(n - len(idx), n)):
+        got = "right"
+    elif idx == list(range(len(idx))):
+        got = "left"
+    else:
+        raise InputError(source, key, f"{names!r} are not adjacent lanes at one edge (allowed: e.g. [\"right\"], "
+                                      "[\"right\", \"right2\"], [\"left\"])")
+    if side is not None and side != got:
+        raise InputError(source, "work_zone.side", f"{side!r} but closed_lanes {names!r} are on the {got} "
+                                                   f"(allowed: {got})")
+    return idx, got
+
+
 def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     r, p, rng = plan.road, plan.p, plan.rng
     n, w = r.lanes_per_direction, r.lane_width
@@ -242,6 +390,9 @@ def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     closed = [n - 1] if side == "right" else [0]
     if n >= 3 and rng.random() < 0.35:
         closed = [n - 2, n - 1] if side == "right" else [0, 1]
+    if "closed_lanes" in plan.zone:
+        closed, side = closed_lane_indices(plan.zone["closed_lanes"], n, plan.zone.get("side"), plan.source)
+        p.side = side
     sgn = 1.0 if side == "right" else -1.0  # towards the closed side
     open_edge = r.forward_left_edge + (min(closed) if side == "right" else max(closed) + 1) * w
     outer_edge = r.forward_right_edge if side == "right" else r.forward_left_edge
@@ -261,12 +412,12 @@ def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         tapers.append((s, s + L, d_from, d_to))
         s += L + (2 * L if k < len(closed) - 1 else 0)
     s_t1 = tapers[-1][1]
-    s_b1 = s_t1 + plan.buffer
+    s_b1 = s_t1 + plan.buf("lane_closure_merge")
     s_w1 = s_b1 + p.workspace_length
     s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
     s_end = s_d1 + float(rng.uniform(60, 100))
     s_route0 = s_t0 - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
     del ref_len_guess, stations
     b = LayoutBuilder(ref, r, rng)
     _lanes(b, r)
@@ -330,18 +481,23 @@ def lane_shift_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     """TA-36: work at the right edge, every lane shifts left by W (the left shoulder / oncoming side too)."""
     r, p, rng = plan.road, plan.p, plan.rng
     n, w = r.lanes_per_direction, r.lane_width
-    W = min(p.shift_offset, r.shoulder_left - 0.1 if r.shoulder_left >= 1.1 else p.shift_offset)
+    room = r.shoulder_left - 0.1 if r.shoulder_left >= 1.1 else p.shift_offset
+    if "shift_offset" in plan.asked and p.shift_offset > room + 1e-9:
+        raise InputError(plan.source, "work_zone.shift_offset_m",
+                         f"{p.shift_offset} m does not fit: the lanes shift left onto the left shoulder of "
+                         f"{r.shoulder_left} m (allowed: 1.0-{room:.2f}, i.e. <= shoulder_left_m - 0.1)")
+    W = min(p.shift_offset, room)
     W = max(W, 1.0)
     ptype, ttype = _point_type(p, rng), _tangent_type(p)
     s_t0 = plan.stations_start()
     Ls = 0.5 * plan.L(W) * p.taper_factor
     s_t1 = s_t0 + Ls
-    s_b1 = s_t1 + plan.buffer * 0.5
+    s_b1 = s_t1 + plan.buf(plan.family)
     s_w1 = s_b1 + p.workspace_length
     s_r1 = s_w1 + Ls
     s_end = s_r1 + float(rng.uniform(60, 100))
     s_route0 = s_t0 - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
     b = LayoutBuilder(ref, r, rng)
     lead = 0.3 * Ls  # moving away from the devices: the lane leads the device line
     shift = Profile([(s_t0 - lead, 0.0), (s_t1 - lead, -W), (s_w1 + lead, -W), (s_r1 + lead, 0.0)],
@@ -397,13 +553,13 @@ def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         tapers.append((s, s + L, outer + 0.3, d_close, plan.L(w)))
     s_cross = tapers[-1][0]
     s_t1 = tapers[-1][1]
-    s_b1 = s_t1 + plan.buffer * 0.5
+    s_b1 = s_t1 + plan.buf(plan.family)
     s_w1 = s_b1 + p.workspace_length
     s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
     s_back = s_d1 + plan.lane_change
     s_end = s_back + float(rng.uniform(60, 90))
     s_route0 = tapers[0][0] - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0 + 60, 20.0))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0 + 60, 20.0))
     b = LayoutBuilder(ref, r, rng)
     _lanes(b, r)
     _signs(b, plan, s_t0, outer + r.shoulder_right + 1.0)
@@ -477,12 +633,12 @@ def straight_within_lane(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t0 = plan.stations_start()
     Ls = max(mutcd.min_taper_length("shoulder_taper", sh, plan.v) * p.taper_factor, 10.0)
     s_t1 = s_t0 + Ls
-    s_w0 = s_t1 + plan.buffer * 0.3
+    s_w0 = s_t1 + plan.buf(plan.family)
     s_w1 = s_w0 + p.workspace_length
     s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
     s_end = s_d1 + float(rng.uniform(60, 100))
     s_route0 = s_t0 - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
     b = LayoutBuilder(ref, r, rng)
     _lanes(b, r)
     dl = edge + sgn * _offset(ttype, p.face_gap)
@@ -520,11 +676,11 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         L = plan.L(w) * p.taper_factor
         s_w0 = s_t0 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
         s_w1 = s_w0 + p.workspace_length
-        s_b1 = s_w1 + plan.buffer * 0.5
+        s_b1 = s_w1 + plan.buf(plan.family)
         s_t1 = s_b1 + L
         s_end = s_t1 + float(rng.uniform(40, 80))
         s_route0 = s_t0 - plan.approach
-        ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+        ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
         b = LayoutBuilder(ref, r, rng)
         _lanes(b, r)
         _signs(b, plan, s_t0, r.forward_right_edge + r.shoulder_right + 1.0)
@@ -551,12 +707,12 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         Wc = w * len(closed)
         L = plan.L(Wc) * p.taper_factor
         s_t1 = s_t0 + L
-        s_b1 = s_t1 + plan.buffer * 0.5
+        s_b1 = s_t1 + plan.buf(plan.family)
         s_w1 = s_b1 + p.workspace_length
         s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
         s_end = s_d1 + float(rng.uniform(60, 100))
         s_route0 = s_t0 - plan.approach
-        ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0))
+        ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
         b = LayoutBuilder(ref, r, rng)
         _lanes(b, r)
         sh = r.shoulder_right if side == "right" else r.shoulder_left
@@ -602,9 +758,9 @@ def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t0 = plan.stations_start()
     L = plan.L(w) * p.taper_factor
     s_t1 = s_t0 + L
-    s_b1 = s_t1 + plan.buffer * 0.6
+    s_b1 = s_t1 + plan.buf(plan.family)
     s_w1 = s_b1 + p.workspace_length
-    gap = max(70.0, 2.6 * plan.lane_change)
+    gap = plan.zone.get("exit_gap", max(70.0, 2.6 * plan.lane_change))
     s_g1 = s_w1 + gap
     s_exit = s_w1 + 0.55 * gap  # the ramp leaves the right lane inside the gap
     ramp_len = float(rng.uniform(120, 160))
@@ -613,7 +769,7 @@ def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_d1 = s_w2 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
     s_end = max(s_d1, s_exit + ramp_len) + float(rng.uniform(60, 90))
     s_route0 = s_t0 - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
     b = LayoutBuilder(ref, r, rng)
     _lanes(b, r)
     ramp = Profile([(s_exit, r.forward_centre(right)), (s_exit + ramp_len, r.forward_centre(right) + ramp_off)], ["smooth"])
@@ -671,6 +827,27 @@ def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     return _finish(plan, b, layout_id, index, chosen, marks, s_route0, s_t0, s_d1, [f"f{right}"], "right", w)
 
 
+def _fork_profiles(r: RoadDraw, s_split: float, s_sep: float, sep: float):
+    n, w = r.lanes_per_direction, r.lane_width
+    gl = Profile([(s_split, 0.0), (s_sep, -sep / 2 - (w / 2 if n == 1 else 0))], ["smooth"])
+    gr = Profile([(s_split, 0.0), (s_sep, sep / 2 + (w / 2 if n == 1 else 0))], ["smooth"])
+    return gl, gr
+
+
+def _fork_nose(r: RoadDraw, p: RecipeParams, s_split: float, s_sep: float, sep: float) -> float:
+    """Station of the gore nose: where the two branches' device lines are 0.4 m apart (as `fork` places it)."""
+    n, w = r.lanes_per_direction, r.lane_width
+    ttype = "drum" if _tangent_type(p) in M.LINE_DEVICES else _tangent_type(p)
+    gl, gr = _fork_profiles(r, s_split, s_sep, sep)
+    n_left = max(1, n // 2) if n > 1 else 1
+    left_ids = list(range(n_left)) if n > 1 else [0]
+    right_ids = list(range(n_left, n)) if n > 1 else [0]
+    inner_l = gl.shifted(r.forward_centre(left_ids[-1])).shifted(w / 2 + _offset(ttype, p.face_gap))
+    inner_r = gr.shifted(r.forward_centre(right_ids[0])).shifted(-(w / 2 + _offset(ttype, p.face_gap)))
+    s_grid = np.linspace(s_split, s_sep, 400)
+    return max(float(s_grid[np.argmax(inner_r(s_grid) - inner_l(s_grid) >= 0.4)]), s_split + 10)
+
+
 def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     """TA-26 / gore: the work space splits the road into two branches; the command picks one."""
     r, p, rng = plan.road, plan.p, plan.rng
@@ -684,9 +861,11 @@ def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     sep = float(rng.uniform(10, 16))  # lateral separation added between the branches
     s_sep = s_split + split_len
     s_w1 = s_sep + p.workspace_length
+    if "workspace_length" in plan.asked:  # an asked work space is the gore's device-protected length
+        s_w1 = _fork_nose(r, p, s_split, s_sep, sep) + 3.0 + p.workspace_length
     s_end = s_w1 + float(rng.uniform(60, 100))
     s_route0 = s_t0 - plan.approach
-    ref = ReferenceLine(reference_segments(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
+    ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
     b = LayoutBuilder(ref, r, rng)
     n_left = max(1, n // 2) if n > 1 else 1
     left_ids = list(range(n_left)) if n > 1 else [0]
@@ -750,22 +929,26 @@ RECIPES = {
 
 
 def build_layout(town: str, family: str, seed: int, *, layout_id: str | None = None, index: int = 0,
-                 device_type: str | None = None, overrides: dict | None = None, validate: bool = True) -> M.Layout:
+                 device_type: str | None = None, overrides: dict | None = None, validate: bool = True,
+                 road: dict | None = None, zone: dict | None = None, source: str = "recipe parameters") -> M.Layout:
     """One layout of `family` on a road of `town`'s style, fully determined by `seed` (and overrides).
 
-    With `validate` (default) a draw that breaks a rule is refused with an InputError naming the first
-    violation, so a caller gets either a valid layout or a clear refusal.
+    `road` and `zone` carry a spec's values (wzbench.scenarios.spec): road {speed_mph, lanes_per_direction,
+    lane_width, shoulder_left, shoulder_right, median, two_way, curves}, zone {closed_lanes, side, shift_offset,
+    workspace_length, buffer_length, exit_gap, arrow_board, parked_cars}; a value the recipe cannot honour is an
+    InputError naming `source` and the spec key. With `validate` (default) a draw that breaks a rule is refused with
+    an InputError naming the first violation, so a caller gets either a valid layout or a clear refusal.
     """
     if device_type is not None and device_type not in M.DEVICE_TYPES:
         raise InputError("recipe parameters", "device_type",
                          f"unknown value {device_type!r} (allowed: {', '.join(M.DEVICE_TYPES)})")
-    plan = _Plan(town, family, int(seed), dict(overrides or {}), device_type)
+    plan = _Plan(town, family, int(seed), dict(overrides or {}), device_type, road, zone, source)
     layout = RECIPES[family](plan, layout_id or f"{town}_{family}_{seed}", index)
     if validate:
         from wzbench.scenarios.validate import validate_layout
 
         problems = validate_layout(layout)
         if problems:
-            raise InputError("recipe parameters", "seed",
-                             f"draw {seed} violates the rules ({len(problems)}): {problems[0]}")
+            field = "seed" if source == "recipe parameters" else "<layout>"
+            raise InputError(source, field, f"draw {seed} violates the rules ({len(problems)}): {problems[0]}")
     return layout

@@ -36,14 +36,15 @@ def _fmt(v: float) -> str:
     return f"{0.0 if r == 0 else r:.3f}"
 
 
-def routes_to_xml(layouts: list[M.Layout]) -> str:
+def routes_to_xml(layouts: list[M.Layout], weather_ids: tuple[str, ...] = M.WEATHER_IDS) -> str:
+    """One route per layout and weather (id 3 x layout index + weather number), in index order."""
     root = ET.Element("routes")
     for layout in sorted(layouts, key=lambda lay: lay.index):
         wps = np.asarray(layout.route.waypoints)
         keep = list(range(0, len(wps), WAYPOINT_STEP))
         if keep[-1] != len(wps) - 1:
             keep.append(len(wps) - 1)
-        for weather_id in M.WEATHER_IDS:
+        for weather_id in weather_ids:
             route = ET.SubElement(root, "route", id=str(route_id_for(layout.index, weather_id)), town=layout.town)
             weathers = ET.SubElement(route, "weathers")
             for pct in ("0", "100"):

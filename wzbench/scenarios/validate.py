@@ -185,9 +185,10 @@ def check_catalogue(layouts: list[M.Layout], routes: list[RouteEntry] | None, xm
     out = []
     ids = Counter(lay.layout_id for lay in layouts)
     out += [f"duplicate layout id {k}" for k, n in ids.items() if n > 1]
-    idx = sorted(lay.index for lay in layouts)
-    if idx != list(range(len(layouts))):
-        out.append("layout indices are not 0..N-1")
+    dup_idx = [k for k, n in Counter(lay.index for lay in layouts).items() if n > 1]
+    out += [f"layout index {k} is used by more than one layout" for k in sorted(dup_idx)]
+    if len(layouts) >= 76 and sorted(lay.index for lay in layouts) != list(range(len(layouts))):
+        out.append("catalogue layout indices are not 0..N-1")
     types = {d.type for lay in layouts for d in lay.devices}
     missing = [t for t in M.DEVICE_TYPES if t not in types]
     if missing and len(layouts) >= 76:
@@ -204,8 +205,10 @@ def check_catalogue(layouts: list[M.Layout], routes: list[RouteEntry] | None, xm
         by_id = {lay.layout_id: lay for lay in layouts}
         seen = Counter(r.route_id for r in routes)
         out += [f"{xml_name}: duplicate route id {k}" for k, n in seen.items() if n > 1]
-        if len(routes) != 3 * len(layouts):
+        if len(layouts) >= 76 and len(routes) != 3 * len(layouts):
             out.append(f"{xml_name}: {len(routes)} routes for {len(layouts)} layouts (expected {3 * len(layouts)})")
+        routed = {r.layout_id for r in routes}
+        out += [f"{xml_name}: layout {lay.layout_id} has no route" for lay in layouts if lay.layout_id not in routed]
         for r in routes:
             lay = by_id.get(r.layout_id)
             if lay is None:
