@@ -182,17 +182,16 @@ def test_cli_validate_summary_line():
     assert res.stdout.strip().splitlines()[-1] == "layouts=76 routes=228 violations=0"
 
 
-def test_validator_catches_short_taper_and_sparse_devices():
+def test_validator_measures_devices_not_the_recorded_stations():
     lay = load_layout(ROOT / "scenarios" / "layouts" / "town03_lane_closure_merge_01.json")
     taper = next(e for e in lay.work_zone.elements if e.kind == "merging_taper")
-    taper.s_end = taper.s_start + 0.5 * (taper.s_end - taper.s_start)
+    taper.s_end = taper.s_start + 0.5 * (taper.s_end - taper.s_start)  # a record edit alone moves nothing
+    assert validate_layout(lay) == []
     by_id = {d.device_id: d for d in lay.devices}
-    victim = by_id[taper.device_ids[3]]
-    lay.devices.remove(victim)
+    lay.devices.remove(by_id[taper.device_ids[3]])
     lay.devices.remove(by_id[taper.device_ids[4]])
     problems = validate_layout(lay)
-    assert any("merging_taper" in p and "MUTCD minimum" in p for p in problems)
-    assert any("device spacing" in p for p in problems)
+    assert any("merging_taper" in p and "device spacing" in p for p in problems)
 
 
 def test_validator_catches_device_in_the_path():
@@ -212,11 +211,11 @@ def test_generator_yields_valid_layout_or_refuses_clearly(town, family, seed, ta
         lay = build_layout(town, family, seed, device_type=device,
                            overrides={"taper_factor": taper, "workspace_length": ws})
     except InputError as exc:
-        assert exc.field in ("town", "family", "device_type", "taper_factor", "workspace_length")
+        assert exc.field in ("town", "family", "device_type", "taper_factor", "workspace_length", "seed")
         return
     # a generated layout is either valid or its violations are reported (never a crash)
     problems = validate_layout(lay)
     assert isinstance(problems, list)
     assert all(p.startswith(lay.layout_id) for p in problems)
-    taper_problems = [p for p in problems if "MUTCD minimum" in p]
+    taper_problems = [p for p in problems if "MUTCD 6C.08" in p]
     assert taper_problems == []  # tapers come from the formulas, whatever else a random draw does

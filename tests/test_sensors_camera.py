@@ -148,3 +148,17 @@ def test_indexed_meshes_draw_the_same_triangles():
         assert np.array_equal(verts[index], mesh), kind
         assert len(verts) < len(mesh), kind
         assert len(np.unique(verts, axis=0)) == len(verts), kind
+
+
+def test_an_arrow_board_is_seen_with_its_own_id_by_camera_and_lidar():
+    from wzbench.sensors.lidar import PRESETS, Lidar
+
+    lay = single_object_layout("arrow_board", CONE_X, CONE_Y)
+    world = compile(lay, 0, traffic=False)
+    scene = Scene(lay)
+    scene.update_from_world(world)
+    gpu = GPUScene(context(), scene)
+    sem = Camera(gpu, 384, 216, 90.0).render(*EGO, outputs=("semantic",))["semantic"]
+    assert (sem == S.ARROW_BOARD).sum() > 200 and S.NAMES[S.ARROW_BOARD] == "arrow_board"
+    _pts, tags = Lidar(gpu, PRESETS["perception"]).sweep(*EGO)
+    assert (tags == S.ARROW_BOARD).sum() >= 5

@@ -87,8 +87,9 @@ def _straight_panel(ax, layout: M.Layout) -> None:
         ax.plot(sd[:, 0], sd[:, 1], color=colours[k % 2], linewidth=1.0, linestyle="--", zorder=4)
     for d in layout.devices:
         (s, dd), = to_sd([[d.x, d.y]])
-        ax.plot(s, dd, "s", color=DEVICE_COLOURS[d.type], markersize=2.2, markeredgewidth=0.2,
-                markeredgecolor="black", zorder=7)
+        board = d.type == "arrow_board"  # drawn large: one board marks a whole taper
+        ax.plot(s, dd, ">" if board else "s", color=DEVICE_COLOURS[d.type], markersize=7 if board else 2.2,
+                markeredgewidth=0.6 if board else 0.2, markeredgecolor="black", zorder=8 if board else 7)
     for p in layout.props:
         (s, dd), = to_sd([[p.x, p.y]])
         ax.plot(s, dd, "o" if p.kind == "worker" else "s", color=PROP_COLOURS[p.kind], markersize=3, zorder=7)

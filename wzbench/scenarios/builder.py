@@ -92,6 +92,10 @@ class LayoutBuilder:
         return {"kind": top, "sections": sections}
 
     # ---- devices ---------------------------------------------------------------------------------
+    def reserve_id(self) -> None:
+        """Skip one object id (an object not placed keeps the ids of the objects after it unchanged)."""
+        self._next_id += 1
+
     def _new_id(self) -> int:
         i = self._next_id
         self._next_id += 1
@@ -152,6 +156,18 @@ class LayoutBuilder:
             ids.append(i)
             self.devices.append(M.Device(i, "type3_barricade", float(x), float(y), yaw, length, w, h, element))
         el = M.ZoneElement(element, s, s, d_from, d_to, 0.0, 0.0, ids)
+        self.elements.append(el)
+        return el
+
+    def single_device(self, element: str, device_type: str, s: float, d: float,
+                      yaw_offset_deg: float = 0.0) -> M.ZoneElement:
+        """One device at station s, offset d, along the road (turned by `yaw_offset_deg`), as its own element."""
+        h, w, length = M.DEVICE_SIZES[device_type]
+        (x, y), = self.ref.to_world(np.array([s]), np.array([d]))
+        yaw = float(np.degrees(self.ref.heading(np.array([s]))[0])) + yaw_offset_deg
+        i = self._new_id()
+        self.devices.append(M.Device(i, device_type, float(x), float(y), yaw, length, w, h, element))
+        el = M.ZoneElement(element, float(s), float(s), float(d), float(d), 0.0, 0.0, [i])
         self.elements.append(el)
         return el
 

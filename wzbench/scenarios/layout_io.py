@@ -30,7 +30,7 @@ LAYOUTS_FOLDER = "layouts"
 _ENUMS: dict[tuple[type, str], tuple] = {
     (M.Layout, "town"): M.TOWNS,
     (M.Layout, "family"): M.FAMILIES,
-    (M.Layout, "device_type"): M.DEVICE_TYPES,
+    (M.Layout, "device_type"): M.CHANNELISING_TYPES,
     (M.Device, "type"): M.DEVICE_TYPES,
     (M.Prop, "kind"): M.PROP_KINDS,
     (M.Lane, "kind"): M.LANE_KINDS,

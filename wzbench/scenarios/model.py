@@ -32,9 +32,13 @@ DEVICE_SIZES: dict[str, tuple[float, float, float]] = {
     "jersey_barrier": (0.81, 0.61, 3.81),
     "fshape_barrier": (0.81, 0.61, 3.81),
     "constant_slope_barrier": (1.07, 0.6, 6.1),
+    # trailer-mounted flashing arrow board, MUTCD 6F.61 Type C: a 96 x 48 in panel (2.44 x 1.22 m) facing traffic,
+    # its bottom 7 ft (2.13 m) above the road, on a 3.0 m trailer; static (it blocks like a barrier)
+    "arrow_board": (3.35, 2.44, 3.0),
 }
 DEVICE_TYPES = tuple(DEVICE_SIZES)
-CHANNELISING_TYPES = DEVICE_TYPES  # the types a layout's `device_type` label may name (its main channelising device)
+# the nine channelising device types: what a layout's `device_type` label names (its main device)
+CHANNELISING_TYPES = DEVICE_TYPES[:9]
 POINT_DEVICES = ("traffic_cone", "drum", "type3_barricade", "vertical_panel")
 LINE_DEVICES = ("fence_panel", "movable_barrier", "jersey_barrier", "fshape_barrier", "constant_slope_barrier")
 # CARLA-style blueprint names used in collision messages
@@ -48,6 +52,7 @@ DEVICE_BLUEPRINTS = {
     "jersey_barrier": "static.prop.jerseybarrier",
     "fshape_barrier": "static.prop.fshapebarrier",
     "constant_slope_barrier": "static.prop.constantslopebarrier",
+    "arrow_board": "static.prop.trafficwarning",  # CARLA's trailer-mounted arrow board
 }
 PROP_KINDS = ("work_vehicle", "worker", "parked_car", "sign")
 # one colour per device type and prop kind (0-255 RGB) for every top-down picture (atlas, sim render)
@@ -61,6 +66,7 @@ OBJECT_COLOURS: dict[str, tuple[int, int, int]] = {
     "jersey_barrier": (185, 185, 180),
     "fshape_barrier": (205, 200, 190),
     "constant_slope_barrier": (160, 160, 150),
+    "arrow_board": (255, 245, 120),
     "work_vehicle": (250, 190, 20),
     "worker": (190, 255, 40),
     "parked_car": (120, 80, 160),
@@ -82,6 +88,7 @@ ELEMENT_KINDS = (
     "return_taper",
     "downstream_taper",
     "end_sign",
+    "arrow_board",
 )
 COMMANDS = {
     "VOID": -1,

@@ -65,6 +65,22 @@ def buffer_length(speed: float) -> float:
     return 2.5 * speed + speed**2 / 6.8
 
 
+# longitudinal buffer of each scenario family as a fraction of B (MUTCD 6C.06 makes the buffer optional; each
+# family documents its rule, docs/scenarios.md): recipes build B x U(1.0, 1.2) x fraction, the validator requires
+# >= fraction x B. None: no longitudinal buffer (the fork's gore nose).
+BUFFER_FRACTION: dict[str, float | None] = {
+    "lane_closure_merge": 1.0, "lane_shift_return": 0.5, "merge_detour_return": 0.5, "straight_within_lane": 0.3,
+    "open_lane_straight": 0.5, "exit_ramp": 0.6, "fork": None,
+}
+FREEWAY_SPEED = 22.352  # m/s (50 mph): a one-way multilane road at or above it is treated as a freeway
+
+
+def arrow_board_required(one_way: bool, lanes: int, speed: float) -> bool:
+    """MUTCD 6F.61: an arrow board shall be used for a lane closure on a freeway (here: a one-way carriageway of
+    >= 2 lanes posted >= 50 mph)."""
+    return bool(one_way and lanes >= 2 and speed >= FREEWAY_SPEED - 1e-6)
+
+
 def road_type(speed: float, freeway: bool, urban: bool) -> str:
     if freeway:
         return "freeway"

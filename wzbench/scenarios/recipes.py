@@ -26,13 +26,7 @@ PARAM_RANGES = {
     "face_gap": (0.2, 1.0),
 }
 MIN_LANES = {"lane_closure_merge": 2, "exit_ramp": 2}
-# longitudinal buffer of each family as a fraction of B (Table 6C-2 stopping sight distance; MUTCD 6C.06 makes the
-# buffer optional): the recipe builds B x U(1.0, 1.2) x fraction; the validator requires >= fraction x B.
-# The fork has no longitudinal buffer (a single device at the gore nose).
-BUFFER_FRACTION: dict[str, float | None] = {
-    "lane_closure_merge": 1.0, "lane_shift_return": 0.5, "merge_detour_return": 0.5, "straight_within_lane": 0.3,
-    "open_lane_straight": 0.5, "exit_ramp": 0.6, "fork": None,
-}
+BUFFER_FRACTION = mutcd.BUFFER_FRACTION
 # minimum curve radius for a speed: v^2 / (g (e + f)) with e + f = 0.28 (superelevation plus side friction)
 CURVE_E_PLUS_F = 0.28
 
@@ -70,7 +64,7 @@ def draw_params(rng: np.random.Generator, family: str, road: RoadDraw, device_ty
     p = RecipeParams(
         taper_factor=float(rng.uniform(1.0, 1.5)),
         workspace_length=float(rng.uniform(*style.workspace_length)),
-        device_type=device_type or str(rng.choice(M.DEVICE_TYPES)),
+        device_type=device_type or str(rng.choice(M.CHANNELISING_TYPES)),
         side=str(rng.choice(["left", "right"])),
         face_gap=float(rng.uniform(0.25, 0.5)),
         shift_offset=float(rng.uniform(1.0, min(3.6, road.lane_width))),
@@ -80,7 +74,7 @@ def draw_params(rng: np.random.Generator, family: str, road: RoadDraw, device_ty
     )
     allowed = {
         **PARAM_RANGES,
-        "device_type": M.DEVICE_TYPES,
+        "device_type": M.CHANNELISING_TYPES,
         "side": ("left", "right"),
         "start_in_closed_lane": (True, False),
         "lead_vehicle": (True, False),
@@ -265,8 +259,14 @@ def _lanes(b: LayoutBuilder, r: RoadDraw, forward_profiles: dict[int, Profile] |
 
 
 def _signs(b: LayoutBuilder, plan: _Plan, s_t0: float, d_sign: float) -> None:
+    """Three advance warning signs: the first (nearest) A before the transition, the second B before it, the third
+    C before that (MUTCD Table 6C-1), placed farthest first. A sign that would stand upstream of the road's start
+    is beyond the modelled map: it is not placed, and its object id stays reserved so that later ids do not move."""
     a, bb, c = plan.signs
-    for s in (s_t0 - c - bb - a, s_t0 - c - bb, s_t0 - c):
+    for s in (s_t0 - a - bb - c, s_t0 - a - bb, s_t0 - a):
+        if s < 0.0:
+            b.reserve_id()
+            continue
         b.sign("advance_sign", s, d_sign)
 
 
@@ -296,6 +296,7 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
         for s in np.arange(s_zone_end + 40, b.ref.length - 10, 12.0):
             if plan.rng.random() < 0.5 and plan.family not in ("fork", "exit_ramp"):
                 b.prop("parked_car", float(s), d)
+    _arrow_boards(plan, b)
     closed = np.vstack(b.closed_polys) if len(b.closed_polys) == 1 else _merge_polys(b.closed_polys)
     wz = M.WorkZone(speed_limit=r.zone_speed, approach_speed=r.speed, side=side, offset=offset,
                     closed_lane_ids=closed_lane_ids, elements=b.elements, closed_area=closed.tolist())
@@ -319,6 +320,46 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
                     family=plan.family, seed=plan.seed, device_type=placed_label(p.device_type, b.devices), road=road, work_zone=wz,
                     devices=b.devices, props=b.props, corridor=b.corridor, trajectory_options=b.options,
                     route=route, traffic=b.traffic, params=params)
+
+
+ARROW_BOARD_CLEAR = 0.3  # m from the edge line (or the device line) to the board's near side
+
+
+def _arrow_boards(plan: _Plan, b: LayoutBuilder) -> None:
+    """Flashing arrow boards (MUTCD 6F.61, TA-33 / TA-37), one per merging taper that closes a lane of the route's
+    direction: on the shoulder at the start of the taper when the shoulder holds it, else in the closed lane at the
+    taper's end. `auto` (default) places them where MUTCD requires them: freeway lane closures (one-way, >= 2 lanes,
+    >= 50 mph). Placed last, so every other object keeps its id."""
+    want = plan.zone.get("arrow_board", "auto")
+    r = plan.road
+    required = mutcd.arrow_board_required(not r.two_way, r.lanes_per_direction, r.speed)
+    faces_us = not (plan.family == "open_lane_straight" and r.lanes_per_direction == 1)  # else: oncoming closure
+    merging = [el for el in b.elements if el.kind == "merging_taper"] if faces_us else []
+    key = "work_zone.arrow_board"
+    if want is False:
+        if required and merging:
+            raise InputError(plan.source, key, "false, but MUTCD 6F.61 requires an arrow board on a freeway lane "
+                                               "closure (allowed: auto, true)")
+        return
+    if not merging:
+        if want is True:
+            raise InputError(plan.source, key, f"true, but this {plan.family} layout closes no lane of the route's "
+                                               "direction with a merging taper (allowed: auto, false)")
+        return
+    if want == "auto" and not required:
+        return
+    _h, w, length = M.DEVICE_SIZES["arrow_board"]
+    for k, el in enumerate(merging):
+        sgn = 1.0 if el.d_start > el.d_end else -1.0  # towards the closed side
+        shoulder = r.shoulder_right if sgn > 0 else r.shoulder_left
+        if k == 0 and shoulder >= 0.3 + ARROW_BOARD_CLEAR + w + 0.1:  # on the shoulder, at the taper's start
+            s, d = el.s_start + 1.0 + length / 2, el.d_start + sgn * (ARROW_BOARD_CLEAR + w / 2)
+        elif k > 0:  # the next lane's taper starts inside the lane already closed
+            s, d = el.s_start + 1.0 + length / 2, el.d_start + sgn * (ARROW_BOARD_CLEAR + w / 2)
+        else:  # narrow shoulder: in the closed lane, behind the taper's end
+            s, d = el.s_end + 1.0 + length / 2, el.d_end + sgn * (ARROW_BOARD_CLEAR + w / 2)
+        # the board's arrow points to its left (sensors.meshes.arrow_board); turned round it points right
+        b.single_device("arrow_board", "arrow_board", float(s), float(d), 0.0 if sgn > 0 else 180.0)
 
 
 def placed_label(wanted: str, devices: list[M.Device]) -> str:
@@ -899,8 +940,10 @@ def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("buffer", Profile.constant(d_nose), s_nose, s_nose, ptype, single=True)
     b.device_line("work_space", inner_l, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
     b.device_line("work_space", inner_r, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
-    b.work_space_props(s_sep, s_w1, float(inner_l(np.array([s_sep]))[0]) + M.DEVICE_SIZES[ttype][1] / 2,
-                       float(inner_r(np.array([s_sep]))[0]) - M.DEVICE_SIZES[ttype][1] / 2)
+    # the crew works where the gore is full width, or (an asked work space ending before that) in its second half
+    s_crew = s_sep if s_w1 > s_sep + 20.0 or "workspace_length" not in plan.asked else 0.5 * (s_nose + 3.0 + s_w1)
+    b.work_space_props(s_crew, s_w1, float(inner_l(np.array([s_crew]))[0]) + M.DEVICE_SIZES[ttype][1] / 2,
+                       float(inner_r(np.array([s_crew]))[0]) - M.DEVICE_SIZES[ttype][1] / 2)
     b.closed_area(s_nose, s_w1, inner_l, inner_r)
     lane_l, lane_r = left_ids[-1], right_ids[0]
     start_lane = lane_l if p.command == "LEFT" else lane_r
@@ -939,9 +982,9 @@ def build_layout(town: str, family: str, seed: int, *, layout_id: str | None = N
     InputError naming `source` and the spec key. With `validate` (default) a draw that breaks a rule is refused with
     an InputError naming the first violation, so a caller gets either a valid layout or a clear refusal.
     """
-    if device_type is not None and device_type not in M.DEVICE_TYPES:
+    if device_type is not None and device_type not in M.CHANNELISING_TYPES:
         raise InputError("recipe parameters", "device_type",
-                         f"unknown value {device_type!r} (allowed: {', '.join(M.DEVICE_TYPES)})")
+                         f"unknown value {device_type!r} (allowed: {', '.join(M.CHANNELISING_TYPES)})")
     plan = _Plan(town, family, int(seed), dict(overrides or {}), device_type, road, zone, source)
     layout = RECIPES[family](plan, layout_id or f"{town}_{family}_{seed}", index)
     if validate:

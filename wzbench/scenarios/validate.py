@@ -1,8 +1,10 @@
 """The layout validator: MUTCD rules, corridor and trajectory checks, XML/JSON consistency.
 
-`validate_layout(layout)` returns a list of violation strings (empty = valid). `validate_catalogue`
+`validate_layout(layout)` returns a list of violation strings (empty = valid). `check_catalogue`
 adds catalogue-wide checks (ids, coverage, XML). Every check recomputes its rule from wzbench.scenarios.mutcd
-and the world-frame objects rather than trusting the numbers a recipe recorded.
+and the world-frame objects (wzbench.scenarios.measure) rather than trusting the numbers a recipe recorded; a
+hand-edited layout is checked exactly like a generated one. Each message names the element, the measured and the
+required value and the MUTCD section.
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from collections import Counter
 import numpy as np
 
 from wzbench.geometry import as_points, headings, point_rect_distance, segment_lengths
+from wzbench.scenarios import measure as MS
 from wzbench.scenarios import model as M
 from wzbench.scenarios import mutcd
 from wzbench.scenarios.routes_xml import WAYPOINT_STEP, RouteEntry, route_id_for
@@ -38,44 +41,225 @@ def _distances(points: np.ndarray, obs: np.ndarray) -> np.ndarray:
                                obs[None, :, 3], obs[None, :, 4])
 
 
-def check_tapers(layout: M.Layout) -> list[str]:
+PLACEMENT_TOL = 1.0  # m: devices sit +-0.4 m from their stations (builder.LONG_NOISE), so a measured length may
+# fall short of the designed one by up to 0.8 m
+TRANSITION_KINDS = ("merging_taper", "shifting_taper", "shoulder_taper", "flagger_taper")
+TANGENT_KINDS = ("buffer", "work_space", "two_way_section")
+
+
+def _taper_rule(line: MS.DeviceLine, layout: M.Layout, frame: MS.RoadFrame, v: float) -> tuple[float, float, str]:
+    """(W, required length, which lanes) for a taper, W from the lanes its devices sweep across."""
+    d_a, d_b = (float(x) for x in line.fit(np.array([line.s_first, line.s_last])))
+    lanes = MS.lanes_at(layout, frame, 0.5 * (line.s_first + line.s_last))
+    if line.kind == "merging_taper":
+        w, ids = MS.crossed_width(lanes, d_a, d_b, ("travel",))
+    elif line.kind == "shoulder_taper":
+        w, ids = MS.crossed_width(lanes, d_a, d_b, ("shoulder",))
+    else:
+        w, ids = 0.0, []
+    what = f"W = {w:.2f} m, the width of {'+'.join(ids)}" if ids else ""
+    if not ids:
+        w = abs(d_b - d_a)
+        what = f"W = {w:.2f} m, the device line's lateral shift"
+    if line.kind == "downstream_taper":
+        return w, mutcd.DOWNSTREAM_TAPER[0], what
+    return w, mutcd.min_taper_length(line.kind, max(w, 1e-3), v), what
+
+
+def check_tapers(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
+    """Taper lengths measured from device positions against MUTCD Table 6C-3/6C-4 (L = W S^2/60 below 45 mph,
+    W S at and above; merging >= L, shifting/return >= L/2, shoulder >= L/3, downstream 50-100 ft per lane)."""
     out = []
-    v = layout.work_zone.approach_speed
-    for el in layout.work_zone.elements:
-        if el.kind not in TAPER_KINDS:
+    v = MS.road_speed(layout)
+    for line in lines:
+        if line.kind not in TAPER_KINDS:
             continue
-        length = el.s_end - el.s_start
-        offset = abs(el.d_end - el.d_start)
-        if offset < 1e-6:
-            out.append(f"{el.kind} at s={el.s_start:.1f} has no lateral offset")
+        where = f"{line.kind} #{line.index} (s={line.s_first:.1f})"
+        if len(line.s) < 2:
+            out.append(f"{where}: {len(line.s)} device(s); a taper needs a line of devices (MUTCD 6C.08)")
             continue
-        need = max(el.length_min, mutcd.min_taper_length(el.kind, offset, v))
-        if length + 1e-6 < need:
-            out.append(f"{el.kind} at s={el.s_start:.1f} is {length:.1f} m, MUTCD minimum {need:.1f} m "
-                       f"(W={offset:.2f} m, v={v:.1f} m/s)")
+        d_a, d_b = line.fit(np.array([line.s_first, line.s_last]))
+        if abs(d_b - d_a) < 0.1:
+            out.append(f"{where}: its devices shift only {abs(d_b - d_a):.2f} m across the road; a taper moves "
+                       "traffic sideways (MUTCD 6C.08)")
+            continue
+        w, need, what = _taper_rule(line, layout, frame, v)
+        if line.length + PLACEMENT_TOL < need:
+            out.append(f"{where}: measured {line.length:.1f} m, required >= {need:.1f} m ({what}, "
+                       f"{v / mutcd.MPH:.0f} mph; MUTCD 6C.08 Table 6C-3/6C-4)")
+        if line.kind == "downstream_taper":
+            lanes = MS.lanes_at(layout, frame, 0.5 * (line.s_first + line.s_last))
+            _, ids = MS.crossed_width(lanes, float(d_a), float(d_b), ("travel",))
+            top = mutcd.DOWNSTREAM_TAPER[1] * max(1, len(ids))
+            own = float(line.s[-1] - line.s[0])  # its own devices (the line before may end a barrier early)
+            if own > top + PLACEMENT_TOL:
+                out.append(f"{where}: measured {own:.1f} m, required <= {top:.1f} m (100 ft per lane, "
+                           f"{max(1, len(ids))} lane(s); MUTCD 6C.08 Table 6C-3)")
     return out
 
 
-def check_spacing(layout: M.Layout) -> list[str]:
+def check_spacing(layout: M.Layout, lines: list[MS.DeviceLine]) -> list[str]:
+    """Gaps between consecutive devices along the lane: <= S ft (S in mph) on tapers, <= 2 S ft along tangents,
+    about 20 ft (6 m) on downstream tapers; line devices end to end (joints <= 0.5 m). MUTCD 6F.63."""
     out = []
-    by_id = {d.device_id: d for d in layout.devices}
-    for el in layout.work_zone.elements:
-        devs = [by_id[i] for i in el.device_ids if i in by_id]
-        if len(devs) < 2:
+    v = MS.road_speed(layout)
+    for line in lines:
+        if len(line.s) < 2 or line.kind == "arrow_board":
             continue
-        xy = np.array([[d.x, d.y] for d in devs])
-        gaps = segment_lengths(xy)
-        if devs[0].type in M.LINE_DEVICES:
-            limit = max(d.length for d in devs) + LINE_JOINT_TOL
-        elif el.spacing_max > 0:
-            limit = el.spacing_max
+        s = np.concatenate([[line.s_first], line.s]) if line.s_first < line.s[0] - 1e-9 else line.s
+        gaps = np.diff(s)
+        where = f"{line.kind} #{line.index} (s={line.s_first:.1f})"
+        if line.types[0] in M.LINE_DEVICES:
+            joints = np.diff(line.s) - 0.5 * (line.lengths[1:] + line.lengths[:-1])
+            i = int(np.argmax(joints))
+            if joints[i] > LINE_JOINT_TOL + 1e-6:
+                out.append(f"{where}: measured joint {joints[i]:.2f} m between devices {line.ids[i]}-"
+                           f"{line.ids[i + 1]}, required <= {LINE_JOINT_TOL} m (barriers end to end; MUTCD 6F.85)")
+            continue
+        if line.kind == "downstream_taper":
+            limit, rule = mutcd.DOWNSTREAM_SPACING, "about 20 ft on a downstream taper"
+        elif line.kind in TAPER_KINDS:
+            limit, rule = mutcd.taper_spacing_max(v), f"S ft on a taper at {v / mutcd.MPH:.0f} mph"
+        elif line.kind in TANGENT_KINDS:
+            limit, rule = mutcd.tangent_spacing_max(v), f"2 S ft along a tangent at {v / mutcd.MPH:.0f} mph"
         else:
             continue
         i = int(np.argmax(gaps))
         if gaps[i] > limit + 1e-6:
-            out.append(f"{el.kind} at s={el.s_start:.1f}: device spacing {gaps[i]:.2f} m > limit {limit:.2f} m "
-                       f"(devices {devs[i].device_id}-{devs[i + 1].device_id})")
+            out.append(f"{where}: measured device spacing {gaps[i]:.2f} m along the lane, required <= {limit:.2f} m "
+                       f"({rule}; MUTCD 6F.63)")
     return out
+
+
+def _interval_gap(a: MS.DeviceLine, b: MS.DeviceLine) -> float:
+    """Longitudinal distance between two device lines' extents (0 when they overlap)."""
+    return max(0.0, b.s_first - a.s_last, a.s_first - b.s_last)
+
+
+def _own_gap(a: MS.DeviceLine, b: MS.DeviceLine) -> float:
+    """Longitudinal distance between two lines' own devices (not the devices their extents borrow)."""
+    return max(0.0, float(b.s[0] - a.s[-1]), float(a.s[0] - b.s[-1]))
+
+
+def check_buffer(layout: M.Layout, lines: list[MS.DeviceLine]) -> list[str]:
+    """Longitudinal buffer between the transition (last taper before the work space) and the work space, against
+    the family's documented rule (a fraction of B = Table 6C-2 stopping sight distance; MUTCD 6C.06)."""
+    frac = mutcd.BUFFER_FRACTION.get(layout.family)
+    if frac is None:
+        return []
+    works = [ln for ln in lines if ln.kind == "work_space" and np.ptp(ln.s) > 1.0]  # not barricades across a lane
+    tapers = [ln for ln in lines if ln.kind in TRANSITION_KINDS]
+    if not works or not tapers:
+        return [f"buffer: no {'work space' if not works else 'transition taper'} devices to measure it from "
+                "(MUTCD 6C.06)"]
+    ws = min(works, key=lambda ln: ln.s[0])
+    taper = min(tapers, key=lambda t: (_own_gap(t, ws), -t.s[-1]))
+    got = _own_gap(taper, ws)
+    v = MS.road_speed(layout)
+    need = frac * mutcd.buffer_length(v)
+    if got + PLACEMENT_TOL < need:
+        return [f"buffer after {taper.kind} #{taper.index}: measured {got:.1f} m, required >= {need:.1f} m "
+                f"({layout.family}: {frac:g} B, B = {mutcd.buffer_length(v):.1f} m at {v / mutcd.MPH:.0f} mph; "
+                "MUTCD 6C.06 Table 6C-2)"]
+    return []
+
+
+def check_work_space(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
+    """The work space is as long as asked (params.workspace_length) and every work vehicle and worker stands inside
+    it: between its first and last device, on the closed side of its device line (MUTCD 6C.06)."""
+    out = []
+    works = [ln for ln in lines if ln.kind == "work_space"]
+    if not works:
+        return ["work_space: no devices protect a work space (MUTCD 6C.06)"]
+    asked = layout.params.get("workspace_length")
+    longest = max(works, key=lambda ln: ln.length)
+    # barriers and fences come in whole segments: the line may end up to one segment (+ joint) short
+    piece = max(longest.lengths) + 0.1 if longest.types[0] in M.LINE_DEVICES else 0.0
+    if isinstance(asked, (int, float)) and longest.length + PLACEMENT_TOL + piece < asked:
+        out.append(f"work_space #{longest.index}: measured {longest.length:.1f} m, required >= {asked - piece:.1f} m "
+                   f"(the work space asked for{', less one barrier segment' if piece else ''}; MUTCD 6C.06)")
+    crew = [p for p in layout.props if p.kind in ("work_vehicle", "worker")]
+    if not crew:
+        return out
+    s, d = frame.project([[p.x, p.y] for p in crew])
+    rs, rd = frame.project(layout.route.waypoints)
+    o = np.argsort(rs)
+    for p, sp, dp in zip(crew, s, d):
+        cover = [ln for ln in works if ln.s_first - PLACEMENT_TOL <= sp <= ln.s_last + PLACEMENT_TOL]
+        if not cover:
+            out.append(f"work_space: {p.kind} {p.prop_id} at s={sp:.1f} stands outside every work space's devices "
+                       "(MUTCD 6C.06)")
+            continue
+        d_route = float(np.interp(sp, rs[o], rd[o]))
+        if not any(np.sign(dp - float(ln.fit(sp))) != np.sign(d_route - float(ln.fit(sp))) for ln in cover):
+            line = min(cover, key=lambda ln: abs(float(ln.fit(sp)) - dp))
+            out.append(f"work_space: {p.kind} {p.prop_id} at s={sp:.1f}, d={dp:.1f} stands on the traffic side of "
+                       f"work_space #{line.index} (devices at d={float(line.fit(sp)):.1f}, route at d={d_route:.1f}; "
+                       "MUTCD 6C.06)")
+    return out
+
+
+def check_signs(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
+    """Three advance warning signs upstream of the transition at the A, B, C spacing of the road type, A from the
+    transition to the nearest sign (MUTCD 6C.04, Table 6C-1)."""
+    rtype = layout.params.get("road_type")
+    if rtype not in mutcd.SIGN_SPACING:
+        rtype = mutcd.road_type(MS.road_speed(layout), MS.is_one_way(layout) and MS.road_speed(layout) >= mutcd.mph(50),
+                                layout.town not in ("town01", "town04"))
+    tapers = [ln for ln in lines if ln.kind in TAPER_KINDS] or lines  # no taper (a fork): its first device
+    signs = [p for p in layout.props if p.kind == "sign"]
+    if not tapers or not signs:
+        return [f"advance_sign: {'no signs' if not signs else 'no devices'} to measure (MUTCD 6C.04)"]
+    s, _ = frame.project([[p.x, p.y] for p in signs])
+    start = min(ln.s_first for ln in tapers)
+    up = np.sort(s[s < start - 1.0])[::-1]  # nearest first
+    need = mutcd.SIGN_SPACING[rtype]
+    # a sign whose place lies upstream of the modelled road's start (station 0) is beyond the map
+    on_map = int(sum(start - np.cumsum(need) >= -PLACEMENT_TOL))
+    if len(up) < on_map:
+        return [f"advance_sign: measured {len(up)} sign(s) upstream of the transition at s={start:.1f}, required "
+                f"{on_map} (A, B, C = {', '.join(f'{x:.0f}' for x in need)} m, {rtype}; MUTCD 6C.04 Table 6C-1)"]
+    gaps = [start - up[0], up[0] - up[1], up[1] - up[2]][:on_map] if len(up) >= 3 else \
+        [start - up[0]] + [float(x) for x in -np.diff(up)][:on_map - 1]
+    out = []
+    for name, got, req in zip("ABC", gaps, need):
+        if got + PLACEMENT_TOL < req:
+            out.append(f"advance_sign: distance {name} measured {got:.1f} m, required >= {req:.0f} m ({rtype}; "
+                       "MUTCD 6C.04 Table 6C-1)")
+    return out
+
+
+def check_arrow_boards(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
+    """One arrow board per merging taper that closes a travel lane of a freeway (one-way, >= 2 lanes, >= 50 mph),
+    within 30 m of the taper, on its closed side (MUTCD 6F.61, TA-33 / TA-37)."""
+    v = MS.road_speed(layout)
+    if not mutcd.arrow_board_required(MS.is_one_way(layout), MS.forward_lane_count(layout), v):
+        return []
+    boards = [d for d in layout.devices if d.type == "arrow_board"]
+    bs, bd = frame.project([[b.x, b.y] for b in boards]) if boards else (np.zeros(0), np.zeros(0))
+    out = []
+    for line in lines:
+        if line.kind != "merging_taper" or len(line.s) < 2:
+            continue
+        d_a, d_b = (float(x) for x in line.fit(np.array([line.s_first, line.s_last])))
+        _, ids = MS.crossed_width(MS.lanes_at(layout, frame, 0.5 * (line.s_first + line.s_last)), d_a, d_b,
+                                  ("travel",))
+        if not ids:
+            continue
+        side = np.sign(d_a - d_b)  # towards the closed side
+        near = (bs >= line.s_first - 30.0) & (bs <= line.s_last + 30.0) & (side * (bd - line.fit(bs)) > 0)
+        if not near.any():
+            out.append(f"{line.kind} #{line.index} (s={line.s_first:.1f}): measured 0 arrow boards, required 1 on a "
+                       f"freeway lane closure ({v / mutcd.MPH:.0f} mph; MUTCD 6F.61, TA-33/TA-37)")
+    return out
+
+
+def check_label(layout: M.Layout) -> list[str]:
+    placed = sorted({d.type for d in layout.devices})
+    if layout.device_type not in placed:
+        return [f"device_type: label {layout.device_type!r} but the layout places {', '.join(placed) or 'nothing'} "
+                "(the label must be a placed type)"]
+    return []
 
 
 def _clear_widths(centre: np.ndarray, width: float, obs: np.ndarray) -> np.ndarray:
@@ -172,9 +356,13 @@ def check_route(layout: M.Layout) -> list[str]:
 
 
 def validate_layout(layout: M.Layout) -> list[str]:
-    """All per-layout rules; returns violations prefixed by the layout id."""
+    """All per-layout rules, measured from the world-frame geometry; returns violations prefixed by the layout id."""
     obs = _obstacles(layout)
-    problems = (check_tapers(layout) + check_spacing(layout) + check_corridor(layout, obs)
+    frame = MS.RoadFrame(layout)
+    lines = MS.device_lines(layout, frame)
+    problems = (check_tapers(layout, lines, frame) + check_spacing(layout, lines) + check_buffer(layout, lines)
+                + check_work_space(layout, lines, frame) + check_signs(layout, lines, frame)
+                + check_arrow_boards(layout, lines, frame) + check_label(layout) + check_corridor(layout, obs)
                 + check_options(layout, obs) + check_route(layout))
     if not layout.devices:
         problems.append("layout has no devices")

@@ -196,10 +196,31 @@ def constant_slope_barrier() -> np.ndarray:
     return _concrete("constant_slope_barrier", [(0.3, 0.0), (0.096, 1.07)])
 
 
+def arrow_board() -> np.ndarray:
+    """Trailer-mounted Type C arrow board: trailer, mast and a black 2.44 x 1.22 m panel with a yellow lamp arrow on
+    both faces, each pointing to the body's -y (left of +x). Seen from upstream (-x) it points left; a board turned
+    round (yaw + 180) shows its other face, pointing right."""
+    h, w, ln = DEVICE_SIZES["arrow_board"]
+    b = MeshBuilder(S.DEVICE_IDS["arrow_board"])
+    b.box((0.2, 0, 0.55), (ln - 0.4, 1.6, 0.3), YELLOW, DIFFUSE, bottom=True)  # trailer bed
+    for y in (-0.75, 0.75):
+        b.box((0.2, y, 0.3), (0.6, 0.2, 0.6), BLACK)  # wheels
+    b.box((-ln / 2 + 0.3, 0, 0.35), (0.6, 0.1, 0.1), METAL)  # tongue
+    b.box((-ln / 2 + 0.75, 0, (0.7 + h - 1.22) / 2 + 0.35), (0.15, 0.15, h - 1.22 - 0.7 + 0.3), METAL)  # mast
+    x_face = -ln / 2 + 0.6
+    b.box((x_face + 0.06, 0, h - 0.61), (0.12, w, 1.22), BLACK, bottom=True)
+    lamps = [(-0.8, 0.0), (-0.4, 0.0), (0.0, 0.0), (0.4, 0.0), (0.8, 0.0), (-0.55, 0.3), (-0.55, -0.3),
+             (-0.3, 0.45), (-0.3, -0.45)]  # shaft and head of a left arrow (y across, z up from the panel centre)
+    for y, dz in lamps:
+        for x in (x_face - 0.005, x_face + 0.125):
+            b.box((x, y, h - 0.61 + dz), (0.01, 0.14, 0.14), YELLOW, LAMP)
+    return b.build()
+
+
 DEVICE_MESHES = {"traffic_cone": traffic_cone, "drum": drum, "type3_barricade": type3_barricade,
                  "fence_panel": fence_panel, "movable_barrier": movable_barrier, "vertical_panel": vertical_panel,
                  "jersey_barrier": jersey_barrier, "fshape_barrier": fshape_barrier,
-                 "constant_slope_barrier": constant_slope_barrier}
+                 "constant_slope_barrier": constant_slope_barrier, "arrow_board": arrow_board}
 
 
 def nominal_size(kind: str) -> tuple[float, float, float]:

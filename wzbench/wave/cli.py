@@ -133,7 +133,7 @@ def _gen_config(args, replays: int = 1):
         raise InputError("--frame-dt", "value", f"must be > 0, got {args.frame_dt}")
     cfg = GenConfig(towns=_list_arg(args.towns, M.TOWNS, "--towns"),
                     conditions=_list_arg(args.conditions, S.CONDITIONS, "--conditions"),
-                    devices=_list_arg(args.devices, M.DEVICE_TYPES, "--devices"),
+                    devices=_list_arg(args.devices, M.CHANNELISING_TYPES, "--devices"),
                     layouts_per_town=args.layouts_per_town, replays=replays, seed=args.seed, width=w, height=h,
                     frame_dt=args.frame_dt, sensors=not args.no_sensors)
     if cfg.sensors:

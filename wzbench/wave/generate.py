@@ -73,7 +73,7 @@ class Sequence:
 class GenConfig:
     towns: tuple[str, ...] = ID_TOWNS
     conditions: tuple[str, ...] = S.CONDITIONS
-    devices: tuple[str, ...] = M.DEVICE_TYPES
+    devices: tuple[str, ...] = M.CHANNELISING_TYPES
     layouts_per_town: int = 24
     replays: int = 3
     seed: int = 0
