@@ -3,7 +3,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from wzbench.cli import main
@@ -167,6 +166,25 @@ def test_asking_for_a_device_the_family_cannot_place_is_refused():
                            "work_zone": {"device_type": "movable_barrier"}}, "f.json")
     with pytest.raises(InputError, match="work_zone.device_type: 'movable_barrier' cannot be"):
         build_from_spec(spec)
-    assert np.isfinite(len(build_from_spec(spec_from_dict(
-        {"layout_id": "f", "town_style": "town01", "family": "fork", "seed": 202601000,
-         "work_zone": {"device_type": "drum", "draw_device_type": "movable_barrier"}}, "f.json")).devices))
+    lay = build_from_spec(spec_from_dict({"layout_id": "f", "town_style": "town01", "family": "fork",
+                                          "seed": 202601000, "work_zone": {"device_type": "drum",
+                                                                           "draw_device_type": "movable_barrier"}},
+                                         "f.json"))
+    assert lay.device_type == "drum" and {d.type for d in lay.devices} == {"drum"}
+
+
+def test_arrow_boards_follow_mutcd_and_the_spec():
+    lay = build_from_spec(spec_from_dict({**FREEWAY, "road": {**FREEWAY["road"], "shoulder_right_m": 3.3}}, "a.json"))
+    boards = [d for d in lay.devices if d.type == "arrow_board"]
+    taper = next(e for e in lay.work_zone.elements if e.kind == "merging_taper")
+    assert len(boards) == 1
+    board = next(e for e in lay.work_zone.elements if e.kind == "arrow_board")
+    assert taper.s_start < board.s_start < taper.s_start + 5.0 and board.d_start > 3 * 3.6  # on the right shoulder
+    with pytest.raises(InputError, match="work_zone.arrow_board: false, but MUTCD 6F.61 requires"):
+        build_from_spec(spec_from_dict({**FREEWAY, "work_zone": {**FREEWAY["work_zone"], "arrow_board": False}}, "a"))
+    with pytest.raises(InputError, match="work_zone.arrow_board: true, but this fork"):
+        build_from_spec(spec_from_dict({"layout_id": "f", "town_style": "town03", "family": "fork", "seed": 2,
+                                        "work_zone": {"arrow_board": True}}, "f.json"))
+    urban = build_from_spec(spec_from_dict({"layout_id": "u", "town_style": "town03", "family": "lane_closure_merge",
+                                            "seed": 4, "work_zone": {"arrow_board": True}}, "u.json"))
+    assert any(d.type == "arrow_board" for d in urban.devices)

@@ -16,8 +16,13 @@ from splice_reference import main, splice  # noqa: E402
 
 @pytest.fixture()
 def reference(tmp_path):
+    """The expert reference with route 15 labelled as before v3 (town01_open_lane_straight_02: type3_barricade)."""
     ref = tmp_path / "ref"
     shutil.copytree(ROOT / "results" / "reference" / "expert", ref)
+    doc = json.loads((ref / "results.json").read_text())
+    next(r for r in doc["_checkpoint"]["records"] if r["route_id"] == "RouteScenario_15_rep0")["device_type"] = \
+        "type3_barricade"
+    (ref / "results.json").write_text(json.dumps(doc))
     return ref
 
 
@@ -42,11 +47,10 @@ def test_records_are_replaced_and_everything_recomputed(tmp_path, reference):
     rows = {int(r["route_id"]): r for r in csv.DictReader((reference / "routes.csv").open())}
     assert rows[15]["device_type"] == "drum"
     assert float(rows[108]["driving_score"]) == pytest.approx(50.0)
-    before_types = json.loads((ROOT / "results" / "reference" / "expert" / "wzbench" / "summary.json").read_text())
     summary = json.loads((reference / "wzbench" / "summary.json").read_text())
     labels = [r["device_type"] for r in recs.values()]
     assert {k: v["routes"] for k, v in summary["by_device_type"].items()} == {t: labels.count(t) for t in set(labels)}
-    assert summary["by_device_type"]["drum"]["routes"] > before_types["by_device_type"]["drum"]["routes"]
+    assert labels.count("type3_barricade") == 4 * 3  # the four layouts that place barricades
     assert after["agent"] == "expert" and after["routes_file"] == doc["routes_file"]
 
 

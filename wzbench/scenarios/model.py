@@ -37,8 +37,9 @@ DEVICE_SIZES: dict[str, tuple[float, float, float]] = {
     "arrow_board": (3.35, 2.44, 3.0),
 }
 DEVICE_TYPES = tuple(DEVICE_SIZES)
+SIGNAL_DEVICES = ("arrow_board",)  # devices that warn and guide but do not channelise
 # the nine channelising device types: what a layout's `device_type` label names (its main device)
-CHANNELISING_TYPES = DEVICE_TYPES[:9]
+CHANNELISING_TYPES = tuple(t for t in DEVICE_TYPES if t not in SIGNAL_DEVICES)
 POINT_DEVICES = ("traffic_cone", "drum", "type3_barricade", "vertical_panel")
 LINE_DEVICES = ("fence_panel", "movable_barrier", "jersey_barrier", "fshape_barrier", "constant_slope_barrier")
 # CARLA-style blueprint names used in collision messages

@@ -6,6 +6,7 @@ that a caller overrides are range-checked; impossible requests raise :class:`Inp
 """
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -182,8 +183,6 @@ class _Plan:
 def apply_road_spec(road: RoadDraw, spec: dict, family: str, source: str) -> RoadDraw:
     """The drawn road with the spec's road values put in; InputError (naming `source` and the spec key) for a value
     the family cannot use."""
-    import dataclasses
-
     changes = {}
     if "speed_mph" in spec:
         v = float(spec["speed_mph"])

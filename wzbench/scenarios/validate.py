@@ -202,10 +202,11 @@ def check_work_space(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.Roa
 def check_signs(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
     """Three advance warning signs upstream of the transition at the A, B, C spacing of the road type, A from the
     transition to the nearest sign (MUTCD 6C.04, Table 6C-1)."""
-    rtype = layout.params.get("road_type")
+    rtype = layout.params.get("road_type")  # the road's class (Table 6C-1 column); measured when not recorded
     if rtype not in mutcd.SIGN_SPACING:
-        rtype = mutcd.road_type(MS.road_speed(layout), MS.is_one_way(layout) and MS.road_speed(layout) >= mutcd.mph(50),
-                                layout.town not in ("town01", "town04"))
+        v = MS.road_speed(layout)
+        freeway = mutcd.arrow_board_required(MS.is_one_way(layout), MS.forward_lane_count(layout), v)
+        rtype = mutcd.road_type(v, freeway, MS.forward_lane_count(layout) >= 2)
     tapers = [ln for ln in lines if ln.kind in TAPER_KINDS] or lines  # no taper (a fork): its first device
     signs = [p for p in layout.props if p.kind == "sign"]
     if not tapers or not signs:
