@@ -206,8 +206,9 @@ def arrow_board() -> np.ndarray:
     for y in (-0.75, 0.75):
         b.box((0.2, y, 0.3), (0.6, 0.2, 0.6), BLACK)  # wheels
     b.box((-ln / 2 + 0.3, 0, 0.35), (0.6, 0.1, 0.1), METAL)  # tongue
-    b.box((-ln / 2 + 0.75, 0, (0.7 + h - 1.22) / 2 + 0.35), (0.15, 0.15, h - 1.22 - 0.7 + 0.3), METAL)  # mast
     x_face = -ln / 2 + 0.6
+    # mast, inside the panel's thickness so that it hides behind the panel from either face
+    b.box((x_face + 0.06, 0, (0.7 + h - 0.61) / 2), (0.1, 0.12, h - 0.61 - 0.7), METAL)
     b.box((x_face + 0.06, 0, h - 0.61), (0.12, w, 1.22), BLACK, bottom=True)
     lamps = [(-0.8, 0.0), (-0.4, 0.0), (0.0, 0.0), (0.4, 0.0), (0.8, 0.0), (-0.55, 0.3), (-0.55, -0.3),
              (-0.3, 0.45), (-0.3, -0.45)]  # shaft and head of a left arrow (y across, z up from the panel centre)
