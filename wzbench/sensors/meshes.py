@@ -201,7 +201,7 @@ def arrow_board() -> np.ndarray:
     both faces, each pointing to the body's -y (left of +x). Seen from upstream (-x) it points left; a board turned
     round (yaw + 180) shows its other face, pointing right."""
     h, w, ln = DEVICE_SIZES["arrow_board"]
-    b = MeshBuilder(S.DEVICE_IDS["arrow_board"])
+    b = MeshBuilder(semantic.DEVICE_IDS["arrow_board"])
     b.box((0.2, 0, 0.55), (ln - 0.4, 1.6, 0.3), YELLOW, DIFFUSE, bottom=True)  # trailer bed
     for y in (-0.75, 0.75):
         b.box((0.2, y, 0.3), (0.6, 0.2, 0.6), BLACK)  # wheels
