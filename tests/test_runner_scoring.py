@@ -1,4 +1,4 @@
-"""Scores, statuses, record layout and aggregates against spec/closed-loop-metrics.md sec. 3-5."""
+"""Scores, statuses, record layout and aggregates of protocol v2 (docs/running.md)."""
 import json
 import math
 

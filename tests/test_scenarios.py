@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = sorted((ROOT / "scenarios" / "layouts").glob("*.json"))
 XML = ROOT / "scenarios" / "workzoneplan228.xml"
 
-# spec table (work-zone-geometry.md sec. 2): mph -> (L W=3.6, L 3.3, L 3.0, 0.5L 3.6, taper sp, tangent sp, B)
+# MUTCD Tables 6C-3 / 6C-4 in metres: mph -> (L W=3.6, L 3.3, L 3.0, 0.5L 3.6, taper sp, tangent sp, B)
 SPEC_TABLE = {
     25: (38, 34, 31, 19, 7.6, 15.2, 47),
     30: (54, 50, 45, 27, 9.1, 18.3, 61),

@@ -16,7 +16,7 @@ from wzbench.scenarios.recipes import build_layout
 from wzbench.scenarios.spec import LayoutSpec, build_from_spec, load_spec
 
 CATALOGUE_SEED = 2026
-# families per town (work-zone-geometry.md sec. 5-6; paper Table S-A3 for town01)
+# families per town (docs/scenarios.md; the paper's Table S-A3 for town01)
 TOWN_FAMILIES: dict[str, list[tuple[str, int]]] = {
     "town01": [("merge_detour_return", 4), ("open_lane_straight", 3), ("straight_within_lane", 2),
                ("lane_shift_return", 1), ("fork", 2)],

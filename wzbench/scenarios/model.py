@@ -102,7 +102,7 @@ COMMANDS = {
 }
 TRAFFIC_KINDS = ("lead", "oncoming", "slow", "adjacent")
 WEATHER_IDS = ("clear_day", "foggy_dusk", "storm_night")
-# CARLA WeatherParameters for the three closed-loop weathers (sensors-and-control.md sec. 2)
+# CARLA WeatherParameters for the three closed-loop weathers (docs/sensors.md, "Weather and lighting")
 WEATHERS: dict[str, dict[str, float]] = {
     "clear_day": dict(cloudiness=5, precipitation=0, precipitation_deposits=0, wetness=0, wind_intensity=10,
                       sun_azimuth_angle=-1, sun_altitude_angle=45, fog_density=2),

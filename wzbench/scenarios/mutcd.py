@@ -1,4 +1,4 @@
-"""MUTCD Part 6 formulas (work-zone-geometry.md sec. 1-3), metric units: metres, m/s.
+"""MUTCD Part 6 formulas (MUTCD 2009 Tables 6C-2 to 6C-4; docs/scenarios.md), metric units: metres, m/s.
 
 L is the merging taper length for a lateral offset W at speed v; the other tapers are fractions of it.
 """

@@ -1,4 +1,4 @@
-"""Scenario-family recipes (work-zone-geometry.md sec. 5): every length from the MUTCD formulas.
+"""Scenario-family recipes (docs/scenarios.md): every length from the MUTCD formulas.
 
 `build_layout(town, family, seed, ...)` draws a road from the town style, lays out the work zone of the
 family upstream to downstream in the road frame, and returns a world-frame :class:`Layout`. Parameters

@@ -1,4 +1,4 @@
-"""Six road-style generators standing in for CARLA's towns (work-zone-geometry.md sec. 6).
+"""Six road-style generators standing in for CARLA's towns (docs/scenarios.md).
 
 A style fixes the statistics (lanes, widths, speeds, curvature, shoulders, medians); `draw_road` samples
 one road from them with the route's seeded generator.
