@@ -15,10 +15,13 @@ from wzbench.errors import InputError
 from wzbench.wave.generate import GenConfig, build_plan, generate
 
 
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("WZBENCH_CACHE", str(tmp_path / "cache"))
-    monkeypatch.delenv("WZBENCH_BACKEND", raising=False)
+@pytest.fixture(autouse=True, scope="module")
+def private_cache(tmp_path_factory):
+    """One export cache for the module (each fp32 export takes seconds), never the user's."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("WZBENCH_CACHE", str(tmp_path_factory.mktemp("cache")))
+        mp.delenv("WZBENCH_BACKEND", raising=False)
+        yield
 
 
 @pytest.fixture(scope="module")
