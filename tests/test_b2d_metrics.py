@@ -115,3 +115,14 @@ def test_min_speed_events_leave_score_and_status_alone():
     b = RouteRecord(infractions={"min_speed_infractions": [MIN_SPEED_TEXT.format(42.0)]}, **base).to_b2d()
     assert a["scores"] == b["scores"] and a["status"] == b["status"] == "Perfect"
     assert b["num_infractions"] == 1  # counted, as Bench2Drive counts it
+
+
+def test_summary_leaves_the_metrics_out_of_a_run_mixing_old_and_new_records(run):
+    from wzbench.runner.results import b2d_summary
+
+    _, recs = run
+    assert b2d_summary(recs)["driving_smoothness"] is not None
+    old = [{k: v for k, v in r.items() if k != "bench2drive"} if i == 0 else r for i, r in enumerate(recs)]
+    assert b2d_summary(old) == {"driving_efficiency": None, "driving_smoothness": None}
+    never_driven = [{**r, "ticks": 0} if i == 0 else r for i, r in enumerate(old)]  # a fault record: no metrics
+    assert b2d_summary(never_driven)["driving_smoothness"] is not None

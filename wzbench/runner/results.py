@@ -154,7 +154,10 @@ class ResultsStore:
 
 def b2d_summary(records: list[dict]) -> dict:
     """Bench2Drive's Driving Efficiency (%, wzbench.runner.b2d.efficiency) and Driving Smoothness (the mean of the
-    routes' comfortable-segment shares): None when no route has them."""
+    routes' comfortable-segment shares): None when no route has them, and None when some driven route's record
+    predates them (a run spliced from old and new records): a mean over a subset would read as the run's."""
+    if any(r.get("ticks", 0) > 0 and "bench2drive" not in r for r in records):
+        return {"driving_efficiency": None, "driving_smoothness": None}
     smooth = [r["bench2drive"]["smoothness"] for r in records
               if (r.get("bench2drive") or {}).get("smoothness") is not None]
     return {"driving_efficiency": b2d.efficiency(records),
