@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from wzbench.scenarios import model as M
 from wzbench.scenarios.frenet import ReferenceLine
@@ -26,15 +27,13 @@ class RoadFrame:
         self.ref = ReferenceLine(layout.road.reference, layout.road.origin)
         self.s = np.arange(0.0, self.ref.length + SAMPLE, SAMPLE)
         self.xy = self.ref.to_world(self.s, np.zeros_like(self.s))
+        self.tree = cKDTree(self.xy)
+        self.lane_sd: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # lanes_at's projected centre lines
 
     def project(self, xy) -> tuple[np.ndarray, np.ndarray]:
         """(s, d) of world points (N, 2)."""
         pts = np.asarray(xy, dtype=float).reshape(-1, 2)
-        s = np.empty(len(pts))
-        for a in range(0, len(pts), 256):  # nearest sample, in chunks to bound memory
-            chunk = pts[a:a + 256]
-            d2 = ((chunk[:, None, :] - self.xy[None, :, :]) ** 2).sum(axis=2)
-            s[a:a + 256] = self.s[np.argmin(d2, axis=1)]
+        s = self.s[self.tree.query(pts)[1]] if len(pts) else np.empty(0)  # nearest sample
         for _ in range(3):  # Newton steps along the exact reference
             x, y, yaw = self.ref.pose(s)
             s = np.clip(s + (pts[:, 0] - x) * np.cos(yaw) + (pts[:, 1] - y) * np.sin(yaw), 0.0, self.ref.length)
@@ -128,10 +127,12 @@ def lanes_at(layout: M.Layout, frame: RoadFrame, station: float) -> list[LaneAt]
     """Map lanes covering `station`, with their centre offsets there (from their centre polylines)."""
     out = []
     for lane in layout.road.lanes:
-        c = np.asarray(lane.centre, dtype=float)
-        s, d = frame.project(c[:: max(1, len(c) // 400)])
-        o = np.argsort(s)
-        s, d = s[o], d[o]
+        if lane.lane_id not in frame.lane_sd:
+            c = np.asarray(lane.centre, dtype=float)
+            s, d = frame.project(c[:: max(1, len(c) // 400)])
+            o = np.argsort(s)
+            frame.lane_sd[lane.lane_id] = s[o], d[o]
+        s, d = frame.lane_sd[lane.lane_id]
         if len(s) < 2 or not s[0] - 1.0 <= station <= s[-1] + 1.0:
             continue
         out.append(LaneAt(lane.lane_id, lane.kind, lane.direction, lane.width, float(np.interp(station, s, d))))
