@@ -21,7 +21,7 @@ import torch
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import ANCHORS, DECODED_OUTPUTS, decode, reference_offset, select_option
-from agents.bfpp.quantize import checked_int8
+from agents.bfpp.quantize import checked_int8, graph_inputs
 from agents.bfpp.train import load_model
 from agents.training import normalise
 from agents.weights_config import WeightsConfig
@@ -78,11 +78,9 @@ class BFPPAgent(WeightsConfig):
         self.thresholds = thresholds_of(ck)  # objectness per type (calibrated on the training split, if stored)
         self.merge = merge_of(ck)  # duplicate-merge radii chosen with them ({}: none)
         self.cfg = self.model.cfg
-        h, w = self.cfg.image_height, self.cfg.image_width
-        example = (torch.zeros(1, 3, h, w),) + ((torch.zeros(1, 3, h, w),) if self.cfg.use_lidar else ())
+        names, example = graph_inputs(self.cfg)
         int8 = checked_int8(self.weights, backend)
-        self.onnx = onnx_model(backend, self.weights, self.model, example, ("image", "lidar")[:len(example)],
-                               DECODED_OUTPUTS, int8=int8)
+        self.onnx = onnx_model(backend, self.weights, self.model, example, names, DECODED_OUTPUTS, int8=int8)
         self.backend = "torch" if self.onnx is None else "onnx_int8" if int8 is not None else "onnx"
         # recorded in each route's record (wzbench.api.contract.provenance_of): which weights drove it
         extra = {"int8": int8.name, "int8_sha256": file_sha256(int8)} if int8 is not None else {}
@@ -115,11 +113,6 @@ class BFPPAgent(WeightsConfig):
                 lidar = lidar.permute(2, 0, 1)
             lidar = lidar[None]
         return normalise(rgb)[None], lidar
-
-    def preprocess(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """The graph's inputs for one frame: the normalised image (1, 3, H, W) [and the LiDAR raster]."""
-        image, lidar = self._inputs(bgra, raster)
-        return (image.numpy(),) + ((lidar.numpy(),) if lidar is not None else ())
 
     @torch.no_grad()
     def predict(self, bgra: np.ndarray, raster: np.ndarray | None = None) -> list[dict]:

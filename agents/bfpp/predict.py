@@ -9,7 +9,7 @@ from torch.utils.data import DataLoader
 
 from agents.bfpp.calibrate import merge_of, thresholds_of
 from agents.bfpp.decode import DECODED_OUTPUTS, decode, to_boundaries
-from agents.bfpp.quantize import checked_int8
+from agents.bfpp.quantize import checked_int8, graph_inputs
 from agents.bfpp.train import load_model, spread_dataset
 from agents.onnx_backend import onnx_model
 from agents.training import normalise
@@ -53,10 +53,8 @@ def agent_graph(weights: Path, model, backend: str):
     """The ONNX Runtime graph the closed-loop agent runs for `weights` under `backend` (onnx or onnx_int8)."""
     if backend not in ("onnx", "onnx_int8"):
         raise InputError("--backend", backend, "allowed: torch, onnx, onnx_int8")
-    h, w = model.cfg.image_height, model.cfg.image_width
-    example = tuple(torch.zeros(1, 3, h, w) for _ in range(2 if model.cfg.use_lidar else 1))
-    return onnx_model(backend, weights, model, example, ("image", "lidar")[:len(example)], DECODED_OUTPUTS,
-                      int8=checked_int8(weights, backend))
+    names, example = graph_inputs(model.cfg)
+    return onnx_model(backend, weights, model, example, names, DECODED_OUTPUTS, int8=checked_int8(weights, backend))
 
 
 def add_parser(subparsers) -> None:

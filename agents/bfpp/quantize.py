@@ -34,8 +34,11 @@ QUANTIZED_SCOPE = "/model/trunk/"  # node-name prefix of the quantized products 
 SOURCE_KEY = "source_weights_sha256"
 
 
-def input_names(use_lidar: bool) -> tuple[str, ...]:
-    return ("image", "lidar") if use_lidar else ("image",)
+def graph_inputs(cfg) -> tuple[tuple[str, ...], tuple[torch.Tensor, ...]]:
+    """The BF++ graph's input names and zero example tensors: the image, and the LiDAR raster for camera+LiDAR
+    (the closed-loop agent, `predict --backend` and the quantizer export the same graph)."""
+    names = ("image", "lidar") if cfg.use_lidar else ("image",)
+    return names, tuple(torch.zeros(1, 3, cfg.image_height, cfg.image_width) for _ in names)
 
 
 def calibration_feeds(data: str | Path, limit: int, cfg) -> list[dict[str, np.ndarray]]:
@@ -67,7 +70,7 @@ def quantize(weights: str | Path, data: str | Path, out: str | Path, limit: int 
 
     model, _ = load_model(weights)
     cfg = model.cfg
-    names = input_names(cfg.use_lidar)
+    names, example = graph_inputs(cfg)
     feeds = calibration_feeds(data, limit, cfg)
 
     class Frames(CalibrationDataReader):
@@ -83,8 +86,6 @@ def quantize(weights: str | Path, data: str | Path, out: str | Path, limit: int 
             "calibration_data": Path(data).name, "calibration_frames": str(len(feeds)),
             "quantized_ops": ",".join(QUANTIZED_OPS), "quantized_scope": QUANTIZED_SCOPE, "torch": torch.__version__}
     with tempfile.TemporaryDirectory() as tmp:
-        h, w = cfg.image_height, cfg.image_width
-        example = tuple(torch.zeros(1, 3, h, w) for _ in names)
         fp32 = export(OutputTuple(model, DECODED_OUTPUTS), example, names, DECODED_OUTPUTS, Path(tmp) / "fp32.onnx")
         import onnx
 
