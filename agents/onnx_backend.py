@@ -1,8 +1,7 @@
 """ONNX Runtime inference for the shipped torch models (about 1.8x faster than eager torch on one CPU thread).
 
 A model is exported once per (weights file sha256, model source, input shapes, torch version) into the cache
-(`$WZBENCH_CACHE`, default `~/.cache/wzbench`, sub-folder `onnx/`; written atomically, so parallel workers may
-race safely) and run with one intra-op thread. Sessions are kept per process, so a worker builds each session
+(`$WZBENCH_CACHE/onnx/`, wzbench.filecache; written atomically, so parallel workers may race safely) and run with one intra-op thread. Sessions are kept per process, so a worker builds each session
 once for all its routes.
 
 Backends: `torch` (eager), `onnx` (ONNX Runtime; an error if it cannot be used), `auto` (ONNX Runtime when
@@ -27,30 +26,11 @@ import numpy as np
 import torch
 
 from wzbench.errors import InputError
+from wzbench.filecache import cache_dir, file_sha256
 
 BACKENDS = ("auto", "onnx", "onnx_int8", "torch")
 OPSET = 17
 _SESSIONS: dict[str, object] = {}
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("WZBENCH_CACHE") or Path.home() / ".cache" / "wzbench")
-
-
-_SHA256: dict[tuple[str, int, int], str] = {}
-
-
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file, remembered per process for its (path, size, mtime): agents are built once per route."""
-    st = os.stat(path)
-    key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _SHA256:
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        _SHA256[key] = h.hexdigest()
-    return _SHA256[key]
 
 
 def weights_provenance(weights: Path, backend: str, **extra) -> dict:
@@ -147,7 +127,7 @@ def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
 
         shapes = "_".join("x".join(str(s) for s in t.shape) for t in example)
         stem = Path(weights).stem
-        path = cache_dir() / "onnx" / (f"{stem}-{file_sha256(weights)[:16]}-{source_sha256(model)[:8]}-{shapes}"
+        path = cache_dir("onnx") / (f"{stem}-{file_sha256(weights)[:16]}-{source_sha256(model)[:8]}-{shapes}"
                                        f"-torch{torch.__version__}.onnx")
         if not path.exists():
             export(OutputTuple(model, output_names), example, input_names, output_names, path)

@@ -121,8 +121,8 @@ def test_no_private_name_is_imported_across_packages():
 
 # the layers of README's architecture map, lowest first: a module may import its own layer and those below
 LAYERS = (
-    ("wzbench", "wzbench.errors", "wzbench.geometry", "wzbench.clock", "wzbench.pins", "wzbench.control",
-     "wzbench.sensor_rules", "wzbench.pinhole"),
+    ("wzbench", "wzbench.errors", "wzbench.geometry", "wzbench.clock", "wzbench.pins", "wzbench.filecache",
+     "wzbench.control", "wzbench.sensor_rules", "wzbench.pinhole"),
     ("wzbench.scenarios", "wzbench.speed_limits", "wzbench.provenance"),
     ("wzbench.sim", "wzbench.lbcompat"),
     ("wzbench.privileged",),
@@ -183,7 +183,7 @@ def test_every_console_script_names_a_function_that_exists():
 
 # what a driving agent may use of wzbench: the API and the shared helpers (the leaderboard adapter also the
 # stand-in leaderboard modules); training and evaluation tools may read datasets, metrics and run folders
-DRIVING_IMPORTS = ("wzbench.api", "wzbench.control", "wzbench.geometry", "wzbench.errors")
+DRIVING_IMPORTS = ("wzbench.api", "wzbench.control", "wzbench.geometry", "wzbench.errors", "wzbench.filecache")
 TOOLS = ("agents.training", "agents.train_cli", "agents.bfpp.train", "agents.bfpp.calibrate", "agents.bfpp.predict",
          "agents.bf.train", "agents.bf.ablation", "agents.tfpp.train", "agents.tfpp.data")
 

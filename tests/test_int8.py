@@ -10,7 +10,7 @@ import pytest
 
 from agents.bfpp.agent import DEFAULT_WEIGHTS, BFPPCameraAgent
 from agents.bfpp.quantize import SOURCE_KEY, check_int8_file, int8_file, quantize, source_of
-from agents.onnx_backend import file_sha256
+from wzbench.filecache import file_sha256
 from wzbench.errors import InputError
 from wzbench.wave.generate import GenConfig, build_plan, generate
 

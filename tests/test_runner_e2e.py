@@ -189,7 +189,7 @@ def test_provenance_of_takes_json_objects_only():
 
 @pytest.mark.parametrize("name", ["bfpp_cam", "tfpp_style", "bf_distinct"])
 def test_learned_agents_report_their_shipped_weights(name):
-    from agents.onnx_backend import file_sha256
+    from wzbench.filecache import file_sha256
     from wzbench.api import resolve_agent
 
     agent = resolve_agent(name).load_class()(backend="torch")

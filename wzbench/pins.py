@@ -31,6 +31,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from wzbench.filecache import cache_dir
+
 IMPORT_PINS: dict[str, str] = {
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
     "LP_NATIVE_VECTOR_WIDTH": "256",
@@ -77,7 +79,7 @@ def cpuid_cap_library() -> Path:
     """The CPUID cap (wzbench/native/cpuid_cap.c) built with the system C compiler into the cache, once per source
     version ($WZBENCH_CACHE/native/, written atomically); OSError when it cannot be built."""
     source = CPUID_CAP_SOURCE.read_bytes()
-    cache = Path(os.environ.get("WZBENCH_CACHE") or Path.home() / ".cache" / "wzbench") / "native"
+    cache = cache_dir("native")
     lib = cache / f"cpuid_cap-{hashlib.sha256(source).hexdigest()[:16]}.so"
     if lib.exists():
         return lib

@@ -15,20 +15,13 @@ from importlib import metadata
 from pathlib import Path
 
 from wzbench import __version__, pins
+from wzbench.filecache import file_sha256
 from wzbench.scenarios.layout_io import layout_path, layouts_dir_of
 
 ROOT = Path(__file__).resolve().parents[1]
 LOCK = ROOT / "requirements.lock"
 CPU_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "amx_tile")
 AGENT_KEYS = ("weights",)  # what differs between two agents by design: not a warning in a comparison
-
-
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def catalogue_sha256(routes_file: str | Path, layouts_dir: str | Path | None = None) -> str:

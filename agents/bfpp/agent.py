@@ -25,13 +25,14 @@ from agents.bfpp.quantize import checked_int8, graph_inputs
 from agents.bfpp.train import load_model
 from agents.training import normalise
 from agents.weights_config import WeightsConfig
-from agents.onnx_backend import file_sha256, onnx_model, weights_provenance
+from agents.onnx_backend import onnx_model, weights_provenance
 from agents.control import BFPPController
 from wzbench.api.frames import gnss_to_xy, yaw_from_compass
 from wzbench.api.route_plan import COMMAND_NAMES, RouteTracker
 from wzbench.api.sensors import CAMERA, GNSS, IMU, LIDAR, SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.control import Control
 from wzbench.errors import InputError
+from wzbench.filecache import file_sha256
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
 DEFAULT_WEIGHTS = {"camera": WEIGHTS_DIR / "bfpp_cam_tiny.pt", "camera_lidar": WEIGHTS_DIR / "bfpp_lidar_tiny.pt"}

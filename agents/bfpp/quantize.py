@@ -26,8 +26,9 @@ import numpy as np
 import torch
 
 from agents.bfpp.decode import DECODED_OUTPUTS
-from agents.onnx_backend import OutputTuple, export, file_sha256, resolve_backend
+from agents.onnx_backend import OutputTuple, export, resolve_backend
 from wzbench.errors import InputError
+from wzbench.filecache import file_sha256, per_file_version
 
 QUANTIZED_OPS = ("MatMul", "Gemm")
 QUANTIZED_SCOPE = "/model/trunk/"  # node-name prefix of the quantized products (torch's ONNX export scopes)
@@ -113,20 +114,18 @@ def quantize(weights: str | Path, data: str | Path, out: str | Path, limit: int 
     return meta
 
 
-_SOURCES: dict[tuple[str, int, int], dict[str, str]] = {}
+@per_file_version
+def _metadata_props(path: Path) -> dict[str, str]:
+    import onnx
+
+    graph = onnx.load(str(path), load_external_data=False)
+    return {p.key: p.value for p in graph.metadata_props}
 
 
 def source_of(path: str | Path) -> dict[str, str]:
-    """The metadata an int8 file carries (empty for other ONNX files); read once per process for the file's
-    (path, size, mtime), since the check runs before the run and again for each route's agent."""
-    import onnx
-
-    st = os.stat(path)
-    key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _SOURCES:
-        graph = onnx.load(str(path), load_external_data=False)
-        _SOURCES[key] = {p.key: p.value for p in graph.metadata_props}
-    return dict(_SOURCES[key])
+    """The metadata an int8 file carries (empty for other ONNX files); read once per process for each version of
+    the file, since the check runs before the run and again for each route's agent."""
+    return dict(_metadata_props(path))
 
 
 def check_int8_file(path: str | Path, weights: str | Path) -> Path:
