@@ -1,8 +1,9 @@
 """ONNX Runtime inference for the shipped torch models (about 1.8x faster than eager torch on one CPU thread).
 
 A model is exported once per (weights file sha256, model source, input shapes, torch version) into the cache
-(`$WZBENCH_CACHE/onnx/`, wzbench.filecache; written atomically, so parallel workers may race safely) and run with one intra-op thread. Sessions are kept per process, so a worker builds each session
-once for all its routes.
+(`$WZBENCH_CACHE/onnx/`, wzbench.filecache; written atomically, so parallel workers may race safely) and run
+with one intra-op thread. Sessions are kept per process, so a worker builds each session once for all its
+routes.
 
 Backends: `torch` (eager), `onnx` (ONNX Runtime; an error if it cannot be used), `auto` (ONNX Runtime when
 `onnxruntime` and `onnx` import and the export succeeds, else eager torch with one warning line), `onnx_int8`
@@ -128,7 +129,7 @@ def onnx_model(backend: str | None, weights: str | Path, model: torch.nn.Module,
         shapes = "_".join("x".join(str(s) for s in t.shape) for t in example)
         stem = Path(weights).stem
         path = cache_dir("onnx") / (f"{stem}-{file_sha256(weights)[:16]}-{source_sha256(model)[:8]}-{shapes}"
-                                       f"-torch{torch.__version__}.onnx")
+                                    f"-torch{torch.__version__}.onnx")
         if not path.exists():
             export(OutputTuple(model, output_names), example, input_names, output_names, path)
         return OnnxModel(path, input_names)

@@ -47,7 +47,7 @@ with torch.no_grad():
 print(f"{1e3 * statistics.median(ts):.3f} {torch.backends.cpu.get_cpu_capability()}")
 """
 ORT_FORWARD = """
-import time, statistics, torch, wzbench
+import time, statistics, torch
 from wzbench import pins
 state = pins.apply_onnxruntime()
 from agents.bfpp.agent import BFPPCameraAgent

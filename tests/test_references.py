@@ -19,6 +19,7 @@ from wzbench.runner.run import RunOptions, run_benchmark
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "results" / "reference"
 SEEDS = REFERENCE / "seeds"
+SEED_RUNS = sorted(p.parent.name for p in SEEDS.glob("*/results.json"))  # agents with a committed 3-seed run
 SLICES = {"expert": 12, "map_follower": 12, "rules": 12, "bfpp_cam": 2, "bfpp_lidar": 2, "tfpp_style": 2,
           "bf_integrated": 2, "bf_distinct": 2}
 
@@ -58,11 +59,10 @@ def route_number(record: dict) -> str:
 
 
 def test_every_seeds_run_extends_a_reference():
-    runs = sorted(p.parent.name for p in SEEDS.glob("*/results.json"))
-    assert runs and set(runs) <= set(SLICES), runs
+    assert SEED_RUNS and set(SEED_RUNS) <= set(SLICES), SEED_RUNS
 
 
-@pytest.mark.parametrize("agent", sorted(p.parent.name for p in SEEDS.glob("*/results.json")))
+@pytest.mark.parametrize("agent", SEED_RUNS)
 def test_seeds_runs_extend_their_reference_and_reproduce(tmp_path, agent):
     doc = json.loads((SEEDS / agent / "results.json").read_text())
     records, k = doc["_checkpoint"]["records"], doc["repetitions"]

@@ -23,7 +23,6 @@ A variable the user has set is kept. docs/reproducibility.md measures what each 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
 import platform
 import subprocess
@@ -31,7 +30,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from wzbench.filecache import cache_dir
+from wzbench.filecache import cache_dir, file_sha256
 
 IMPORT_PINS: dict[str, str] = {
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
@@ -78,9 +77,8 @@ def cpu_flags() -> set[str]:
 def cpuid_cap_library() -> Path:
     """The CPUID cap (wzbench/native/cpuid_cap.c) built with the system C compiler into the cache, once per source
     version ($WZBENCH_CACHE/native/, written atomically); OSError when it cannot be built."""
-    source = CPUID_CAP_SOURCE.read_bytes()
     cache = cache_dir("native")
-    lib = cache / f"cpuid_cap-{hashlib.sha256(source).hexdigest()[:16]}.so"
+    lib = cache / f"cpuid_cap-{file_sha256(CPUID_CAP_SOURCE)[:16]}.so"
     if lib.exists():
         return lib
     cache.mkdir(parents=True, exist_ok=True)
