@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from wzbench import pins
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,3 +101,16 @@ def test_an_unknown_onnxruntime_isa_is_one_line_and_exit_2(tmp_path):
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
     assert pins.ORT_ISA_ENV in res.stderr and "avx2, native" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "run" / "results.json").exists()
+
+
+def test_the_onnxruntime_isa_variable_is_read_in_one_place(monkeypatch):
+    """run (which refuses a bad value) and apply_onnxruntime (which records it) both read it via onnxruntime_isa."""
+    for raw, want in ((None, "avx2"), ("", "avx2"), ("  ", "avx2"), ("Native", "native"), ("avx2", "avx2")):
+        if raw is None:
+            monkeypatch.delenv(pins.ORT_ISA_ENV, raising=False)
+        else:
+            monkeypatch.setenv(pins.ORT_ISA_ENV, raw)
+        assert pins.onnxruntime_isa() == want
+    monkeypatch.setenv(pins.ORT_ISA_ENV, "avx512")
+    with pytest.raises(ValueError, match="'avx512' is not one of avx2, native"):
+        pins.onnxruntime_isa()

@@ -99,6 +99,15 @@ def cpuid_cap_library() -> Path:
     return lib
 
 
+def onnxruntime_isa() -> str:
+    """The kernels ``$WZBENCH_ONNXRUNTIME_ISA`` asks for: one of ORT_ISA_CHOICES (unset or empty: the first).
+    ValueError naming the allowed values for anything else."""
+    mode = os.environ.get(ORT_ISA_ENV, "").strip().lower() or ORT_ISA_CHOICES[0]
+    if mode not in ORT_ISA_CHOICES:
+        raise ValueError(f"{ORT_ISA_ENV}={os.environ[ORT_ISA_ENV]!r} is not one of {', '.join(ORT_ISA_CHOICES)}")
+    return mode
+
+
 def apply_onnxruntime() -> dict:
     """Import ONNX Runtime with its kernels capped at AVX2 (once per process; a no-op after the first call).
 
@@ -107,11 +116,14 @@ def apply_onnxruntime() -> dict:
     chosen), no CPUID faulting, no C compiler, ``WZBENCH_ONNXRUNTIME_ISA=native``, or no AVX2."""
     if _ONNXRUNTIME:
         return dict(_ONNXRUNTIME)
-    mode = (os.environ.get(ORT_ISA_ENV) or ORT_ISA_CHOICES[0]).strip().lower()
+    try:
+        mode, bad_value = onnxruntime_isa(), ""
+    except ValueError as exc:
+        mode, bad_value = os.environ[ORT_ISA_ENV], str(exc)
     flags = cpu_flags()
-    state = {"isa": mode, "pinned": False, "reason": ""}
-    if mode not in ORT_ISA_CHOICES:
-        state["reason"] = f"{ORT_ISA_ENV}={mode!r} is not one of {', '.join(ORT_ISA_CHOICES)}"
+    state = {"isa": mode, "pinned": False, "reason": bad_value}
+    if bad_value:
+        pass  # not pinned; the reason says why
     elif "onnxruntime" in sys.modules:
         state["reason"] = "imported before the pin: its kernels were chosen then"
     elif mode == "native":

@@ -162,9 +162,12 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
     out = check_out_dir(o.out)
     pins.apply_torch()  # before the agent's module can import torch (wzbench.pins)
-    isa = os.environ.get(pins.ORT_ISA_ENV)
-    if isa is not None and isa.strip().lower() not in pins.ORT_ISA_CHOICES:
-        raise InputError(f"${pins.ORT_ISA_ENV}", isa, f"unknown value (allowed: {', '.join(pins.ORT_ISA_CHOICES)})")
+    try:
+        pins.onnxruntime_isa()
+    except ValueError:
+        raise InputError(f"${pins.ORT_ISA_ENV}", os.environ[pins.ORT_ISA_ENV],
+                         f"unknown value (allowed: {', '.join(pins.ORT_ISA_CHOICES)}; unset or empty: "
+                         f"{pins.ORT_ISA_CHOICES[0]})") from None
     ort = pins.apply_onnxruntime()  # before anything imports ONNX Runtime; forked workers inherit its kernels
     if not ort["pinned"] and ort["isa"] != "native":
         print(f"wzbench: ONNX Runtime runs this CPU's own kernels ({ort['reason']}); agents on it may give other "
