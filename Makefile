@@ -18,13 +18,17 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV) || python3 -m venv $(VENV)
 
 # EGL + Mesa for the headless OpenGL sensors (wzbench.sensors); skipped when already present or not root
-# Debian's chromium for tests/test_report_browser.py (headless), likewise
+# Debian's bubblewrap for the agent sandbox (wzbench run --isolation sandbox) and chromium for
+# tests/test_report_browser.py (headless), likewise
 EGL_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1
 
 install: $(BIN)/python
 	@ldconfig -p | grep -q 'libEGL.so.1 ' && ldconfig -p | grep -q 'libgbm.so.1 ' || \
 		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq $(EGL_DEBS) >/dev/null; } || \
 		echo "warning: install the Debian packages $(EGL_DEBS) for the camera / LiDAR sensors"
+	@command -v bwrap >/dev/null || \
+		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq bubblewrap >/dev/null; } || \
+		echo "warning: install Debian's bubblewrap (apt-get install bubblewrap) to run agents sandboxed"
 	@command -v chromium >/dev/null || \
 		{ [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq chromium >/dev/null; } || \
 		echo "warning: install Debian's chromium (apt-get install chromium) for the report's browser test"

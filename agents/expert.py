@@ -3,6 +3,7 @@ profile that respects the posted work-zone speed and the path's curvature, and a
 from __future__ import annotations
 
 from agents.control import PathFollower, follow_speed, lead_on_path, speed_control, speed_profile
+from wzbench.api.config import check_config_keys
 from wzbench.api.contract import BaseAgent
 from wzbench.api.map_track import posted_speed_limits, route_option
 from wzbench.api.sensors import GROUND_TRUTH, MAP, SPEEDOMETER, SensorSpec
@@ -13,6 +14,12 @@ class PathAgent(BaseAgent):
     """Drives a path chosen from the privileged layout: `path(layout) -> (points, posted limits per point)`."""
 
     track = MAP
+    CONFIG_KEYS: tuple[str, ...] = ()  # none: the harness adds seed / route_id / weather_id after the check
+
+    @classmethod
+    def check_config(cls, config: dict) -> None:
+        """Before any route: no key but :attr:`CONFIG_KEYS` (a typo in --agent-config is refused, not ignored)."""
+        check_config_keys(config, cls.CONFIG_KEYS, cls.__name__)
 
     def sensors(self):
         return [SensorSpec(GROUND_TRUTH, "gt"), SensorSpec(SPEEDOMETER, "speed")]

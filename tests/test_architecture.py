@@ -121,13 +121,14 @@ def test_no_private_name_is_imported_across_packages():
 
 # the layers of README's architecture map, lowest first: a module may import its own layer and those below
 LAYERS = (
-    ("wzbench", "wzbench.errors", "wzbench.geometry", "wzbench.clock", "wzbench.pins", "wzbench.filecache",
+    ("wzbench", "wzbench.errors", "wzbench.geometry", "wzbench.clock", "wzbench.pins", "wzbench.filecache", "wzbench.tables",
      "wzbench.control", "wzbench.sensor_rules", "wzbench.pinhole"),
     ("wzbench.scenarios", "wzbench.speed_limits", "wzbench.provenance"),
     ("wzbench.sim", "wzbench.lbcompat"),
     ("wzbench.privileged",),
     ("wzbench.api",),
     ("wzbench.sensors",),
+    ("wzbench.agenthost",),
     ("wzbench.runner",),
     ("wzbench.stats", "wzbench.wave", "wzbench.envs"),
     ("wzbench.site", "wzbench.openloop"),
@@ -154,8 +155,8 @@ def upward_imports(edges: dict[str, set[str]]) -> list[str]:
 
 def test_the_layer_check_finds_an_upward_import():
     assert upward_imports({"wzbench.sim.world": {"wzbench.runner.episode"}, "wzbench.runner.run": {"wzbench.sim"}}) \
-        == ["wzbench.sim.world (layer 2) imports wzbench.runner.episode (layer 6)"]
-    assert layer_of("wzbench.api.sensors") == 4 and layer_of("wzbench") == 0 and layer_of("agents.bfpp.train") == 10
+        == ["wzbench.sim.world (layer 2) imports wzbench.runner.episode (layer 7)"]
+    assert layer_of("wzbench.api.sensors") == 4 and layer_of("wzbench") == 0 and layer_of("agents.bfpp.train") == 11
 
 
 def test_dependencies_point_one_way():

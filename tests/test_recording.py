@@ -74,7 +74,7 @@ def test_the_debug_overlay_hook_is_projected_into_the_camera_and_its_errors_are_
     frame = np.zeros((108, 192, 4), np.uint8)
     frame[..., 2] = 200  # red in BGRA
     for tick in (0, 4):
-        r.decision(tick, agent, {"front": (tick, frame)})
+        r.decision(tick, agent.debug_overlay, {"front": (tick, frame)})
         r.tick(tick + 1, world, [], False)
     assert r.finish(failed=True, mode="failed") == "videos/RouteScenario_0_rep0.mp4"
     doc = json.loads((tmp_path / "RouteScenario_0_rep0" / "debug.json").read_text())

@@ -169,10 +169,12 @@ def test_parent_watchdog_ends_an_agent_deaf_to_its_alarm(tmp_path):
 
 
 @pytest.mark.parametrize("agent", ["KillsItsProcess", "ClosesPipeThenDies"])
-def test_agent_killing_its_worker_is_isolated(tmp_path, agent):
-    doc, recs, code = run(tmp_path, agent, workers=1)
+@pytest.mark.parametrize("isolation,fault", [("none", "worker died (signal 9)"),
+                                             ("sandbox", "agent process ended (signal 9)")])
+def test_agent_killing_its_worker_is_isolated(tmp_path, agent, isolation, fault):
+    doc, recs, code = run(tmp_path, agent, workers=1, isolation=isolation)
     bad = recs["RouteScenario_0_rep0"]
-    assert bad["status"] == "Failed - Agent crashed" and "worker died (signal 9)" in bad["fault"]
+    assert bad["status"] == "Failed - Agent crashed" and fault in bad["fault"]
     assert bad["ticks"] == FAULT_TICK and bad["meta"]["duration_system"] > 0.0
     assert recs["RouteScenario_1_rep0"]["status"] == "Perfect"
     assert code == 0

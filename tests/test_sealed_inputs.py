@@ -155,10 +155,11 @@ def one_error_line(proc) -> str:
 
 
 # ------------------------------------------------------------------------------------------ sealed inputs
-def test_an_agent_writing_into_everything_drives_like_the_plain_expert(tmp_path):
+@pytest.mark.parametrize("isolation", ["none", "process"])  # in the judge's process, and in a host process
+def test_an_agent_writing_into_everything_drives_like_the_plain_expert(tmp_path, isolation):
     plain, _ = run(tmp_path / "plain", "expert", route_ids="0,5")
-    counts = tmp_path / "counts.json"
-    tampered, _ = run(tmp_path / "tampered", f"{HERE}:TamperingExpert", route_ids="0,5",
+    counts = tmp_path / "counts.json"  # written by the agent: not under the sandbox's read-only files
+    tampered, _ = run(tmp_path / "tampered", f"{HERE}:TamperingExpert", route_ids="0,5", isolation=isolation,
                       agent_config=json.dumps({"count_file": str(counts)}))
     for key in plain:
         assert tampered[key]["status"] == plain[key]["status"] == "Perfect"
@@ -170,7 +171,7 @@ def test_a_sensor_agent_writing_into_its_lidar_imu_and_gnss_drives_like_the_plai
     plain, _ = run(tmp_path / "plain", "rules", route_ids="0", tick_cap=300)
     counts = tmp_path / "counts.json"
     tampered, _ = run(tmp_path / "tampered", f"{HERE}:TamperingRules", route_ids="0", tick_cap=300,
-                      agent_config=json.dumps({"count_file": str(counts)}))
+                      isolation="process", agent_config=json.dumps({"count_file": str(counts)}))
     key = "RouteScenario_0_rep0"
     assert tampered[key]["trajectory_hash"] == plain[key]["trajectory_hash"]
     assert tampered[key]["ticks"] == plain[key]["ticks"] == 300

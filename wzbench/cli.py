@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
         add_run_parser = None
     if add_run_parser is not None:
         add_run_parser(sub)
+    from wzbench.runner.audit import add_audit_parser
+
+    add_audit_parser(sub)
     from wzbench.sensors.preview import add_parser as add_sensors
 
     add_sensors(sub)

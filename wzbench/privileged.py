@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from wzbench.geometry import rect_corners
-from wzbench.sim.world import DeviceArrays
+from wzbench.tables import DeviceArrays
 
 
 def read_only(array) -> np.ndarray:

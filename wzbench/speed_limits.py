@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from wzbench.geometry import as_points
 from wzbench.scenarios import model as M
@@ -24,6 +23,8 @@ def reference_stations(layout: M.Layout, points) -> np.ndarray:
     ref = ReferenceLine(layout.road.reference, layout.road.origin)
     s = np.linspace(0.0, ref.length, max(2, int(math.ceil(ref.length / 0.25)) + 1))
     xy = ref.to_world(s, np.zeros_like(s))
+    from scipy.spatial import cKDTree  # loaded on first use: agent processes import this module
+
     _, idx = cKDTree(xy).query(as_points(points))
     return s[idx]
 

@@ -4,7 +4,7 @@ from an agent (track, decision rate, provenance). docs/contracts.md describes it
 An agent is any class whose instances have::
 
     track: str                     # SENSORS (default) or MAP (privileged ground truth allowed)
-    decision_hz: float             # optional, 20 (every tick) by default; 10 -> called every other tick
+    decision_hz: float             # optional, 20 (every tick) by default; 10 -> called every other tick; (0, 20]
     sensors() -> list[SensorSpec | dict]
     setup(plan: RoutePlan, config: dict) -> None
     run_step(obs: Observation, timestamp: float) -> wzbench.control.Control
@@ -16,8 +16,10 @@ class is called with no arguments), ``check_config(config)`` (run once before an
 """
 from __future__ import annotations
 
+import inspect
 import json
 import math
+import numbers
 from typing import Protocol, runtime_checkable
 
 from wzbench.api.observation import Observation
@@ -78,6 +80,17 @@ def contract_problem(cls) -> str | None:
         value = getattr(cls, name, None)
         if value is not None and not callable(value):
             return f"class {cls.__name__}: {name} must be callable, got {type(value).__name__}"
+    if not isinstance(inspect.getattr_static(cls, "decision_hz", None), property):  # a property: checked per route
+        problem = decision_hz_problem(getattr(cls, "decision_hz", TICK_HZ))
+        if problem:
+            return f"class {cls.__name__}: {problem}"
+    return None
+
+
+def decision_hz_problem(hz) -> str | None:
+    """Why `hz` cannot be a decision rate (a real number in (0, TICK_HZ] decisions per second), or None."""
+    if isinstance(hz, bool) or not isinstance(hz, numbers.Real) or not (math.isfinite(hz) and 0 < hz <= TICK_HZ):
+        return f"decision_hz must be a number in (0, {TICK_HZ:g}] (decisions per second), got {hz!r}"
     return None
 
 
@@ -92,11 +105,13 @@ def track_of(agent) -> str:
 
 
 def decision_every(agent) -> int:
-    """Ticks between two run_step calls from the agent's `decision_hz` (ValueError outside (0, TICK_HZ])."""
-    hz = float(getattr(agent, "decision_hz", TICK_HZ) or TICK_HZ)
-    if not (math.isfinite(hz) and 0 < hz <= TICK_HZ):
-        raise ValueError(f"decision_hz must be in (0, {TICK_HZ:g}], got {hz!r}")
-    return max(1, int(round(TICK_HZ / hz)))
+    """Ticks between two run_step calls from the agent's `decision_hz` (ValueError for anything but a number in
+    (0, TICK_HZ]; 0 or None never mean every tick: leave the attribute out for that)."""
+    hz = getattr(agent, "decision_hz", TICK_HZ)
+    problem = decision_hz_problem(hz)
+    if problem:
+        raise ValueError(problem)
+    return max(1, int(round(TICK_HZ / float(hz))))
 
 
 def provenance_of(agent) -> dict | None:

@@ -59,8 +59,14 @@ class AgentSpec:
 
         try:
             module = load_agent_module(path)
-        except Exception as exc:
-            raise InputError("--agent", self.name, f"importing {path} failed: {type(exc).__name__}: {exc}") from None
+        except KeyboardInterrupt:
+            raise
+        except SystemExit as exc:  # sys.exit() at import: the module refused to load, not the user's Ctrl-C
+            raise InputError("--agent", self.name, f"importing {path} failed: it called sys.exit({exc.code!r})") \
+                from None
+        except BaseException as exc:  # noqa: BLE001 - any other escape from the import is the file's fault
+            text = (str(exc).splitlines() or [""])[0][:300]  # one line
+            raise InputError("--agent", self.name, f"importing {path} failed: {type(exc).__name__}: {text}") from None
         if not cls_name:
             entry = getattr(module, "get_entry_point", None)
             if not callable(entry):

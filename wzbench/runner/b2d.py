@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import savgol_filter
 
+from wzbench.scenarios.layout_io import atomic_write_text
+
 METRIC_INFO = "metric_info.json"
 CHECKPOINTS = 20
 WINDOW = 2  # route points looked ahead per tick (MinimumSpeedRouteTest.WINDOWS_SIZE)
@@ -92,9 +94,10 @@ class B2DRecorder:
         return [MIN_SPEED_TEXT.format(v) for v in self.values]
 
     def write(self, folder: str | Path) -> Path:
+        """``<folder>/metric_info.json``, written atomically; OSError (nothing written) when `folder` or the file
+        is a symbolic link: the file never lands outside `folder`'s parent, the run folder."""
         path = Path(folder) / METRIC_INFO
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.records, indent=1) + "\n")
+        atomic_write_text(path, json.dumps(self.records, indent=1) + "\n", root=path.parent.parent)
         return path
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from wzbench.agenthost.sandbox import DEFAULT_AGENT_MEMORY_MB, ISOLATIONS
 from wzbench.runner import criteria as C
 
 ROUTES_DEFAULT = "scenarios/workzoneplan228.xml"
@@ -46,6 +47,12 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--setup-timeout", type=float, default=300.0, help="seconds the agent's set-up may take")
     p.add_argument("--stall-timeout", type=float, default=120.0,
                    help="seconds without simulator progress before a worker is killed (Simulation crashed)")
+    p.add_argument("--isolation", default=None, choices=ISOLATIONS,
+                   help="where each route's agent runs: sandbox (its own process under bubblewrap: read-only files, "
+                        "no network), process (its own process), none (in the judge's process: debugging only); "
+                        "default: the strongest that works here (docs/running.md)")
+    p.add_argument("--agent-memory", type=int, default=DEFAULT_AGENT_MEMORY_MB, metavar="MIB",
+                   help=f"address-space limit of an isolated agent, MiB (default {DEFAULT_AGENT_MEMORY_MB})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_command)
     return p
@@ -59,6 +66,6 @@ def run_command(args) -> int:
                       address=args.address, resume=args.resume, videos=args.videos, tick_cap=args.tick_cap,
                       agent_config=args.agent_config, agent_timeout=args.agent_timeout,
                       setup_timeout=args.setup_timeout, stall_timeout=args.stall_timeout,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, isolation=args.isolation, agent_memory=args.agent_memory)
     _summary, code = run_benchmark(opts)
     return code

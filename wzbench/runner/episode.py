@@ -46,6 +46,9 @@ class RouteTask:
     setup_timeout: float = 300.0  # s for construction + sensors() + setup()
     videos: str = "none"  # none | failed | all
     video_dir: str | None = None
+    isolation: str = "none"  # where the agent runs: none (this process), process, sandbox (wzbench.agenthost)
+    agent_memory: int | None = None  # MiB of address space for an isolated agent
+    hidden: tuple[str, ...] = ()  # folders an agent in the sandbox may not see (the run's output folder)
     run_dir: str | None = None  # where <save_name>/metric_info.json goes (wzbench.runner.b2d); None: nowhere
     layout_id: str = ""
     family: str = ""
@@ -150,14 +153,14 @@ def _record(task: RouteTask, **facts) -> RouteRecord:
 def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict, dict]:
     """Run one route; returns (record, info) where info = {"sensors": [types], "track": str, "provenance": dict
     or None (the agent's, after set-up)}."""
-    from wzbench.scenarios.layout_io import load_layout
+    from wzbench.scenarios.layout_io import read_layout
 
     hb = heartbeat or Heartbeat()
     wall0 = time.perf_counter()
     info: dict = {"sensors": [], "track": None, "provenance": None}
     hb.phase(PHASE_SIM)
     try:
-        layout = load_layout(task.layout_path)
+        layout, layout_text = read_layout(task.layout_path)
         episode = Episode(layout, task.seed, task.weather_id, task.tick_cap)
     except Exception as exc:  # harness / simulator fault
         return fault_record(task, Failure.SIM_CRASHED, fault_text(exc),
@@ -165,9 +168,10 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
 
     config = route_config(task.agent_config, task.seed, task.route_id, task.weather_id)
     with AgentSession(task.agent, config, setup_timeout=task.setup_timeout, step_timeout=task.agent_timeout,
-                      heartbeat=hb) as session:
+                      heartbeat=hb, isolation=task.isolation, agent_memory=task.agent_memory,
+                      hidden=[Path(p) for p in task.hidden]) as session:
         try:
-            session.open(episode.plan, episode.world, layout, task.weather_id, task.seed)
+            session.open(episode.plan, episode.world, layout, task.weather_id, task.seed, layout_text)
         except EpisodeFault as exc:
             info.update(sensors=[s.type for s in session.specs], track=session.track, provenance=session.provenance)
             session.destroy()
@@ -176,6 +180,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
         info.update(sensors=[s.type for s in session.specs], track=session.track, provenance=session.provenance)
 
         recorder = Recorder.start(task, episode.world, session.specs)  # None unless --videos failed|all
+        session.want_overlay = recorder is not None
         fault = ""
         while not episode.done:
             tick = episode.tick
@@ -186,7 +191,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                 fault = exc.fault
                 break
             if recorder is not None and session.decides(tick):
-                recorder.decision(tick, session.agent, session.last_obs)
+                recorder.decision(tick, session.overlay_hook(), session.last_obs)
             try:
                 events = episode.step(control)
             except Exception as exc:

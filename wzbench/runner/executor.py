@@ -103,7 +103,7 @@ def _context():
     fork-safe)."""
     if "fork" not in mp.get_all_start_methods() or "torch" in sys.modules:
         return mp.get_context("spawn")
-    import wzbench.sim  # noqa: F401  (preloaded for the forked workers)
+    import wzbench.sim.world  # noqa: F401  (preloaded for the forked workers)
 
     return mp.get_context("fork")
 

@@ -194,10 +194,10 @@ class Recorder:
                 self.notes.append(f"video: {_short(exc)}")
                 self.video = None
 
-    def decision(self, tick: int, agent, obs) -> None:
-        """After the agent's run_step at `tick`: its debug overlay and, every CAMERA_EVERY ticks, the camera."""
+    def decision(self, tick: int, hook, obs) -> None:
+        """After the agent's run_step at `tick`: its debug overlay (`hook`: a zero-argument callable giving it, or
+        None for an agent without one; AgentSession.overlay_hook) and, every CAMERA_EVERY ticks, the camera."""
         entry: dict = {"tick": tick}
-        hook = getattr(agent, HOOK, None)
         if callable(hook):
             try:
                 entry["curves"] = self._curves(hook())

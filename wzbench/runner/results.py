@@ -4,14 +4,21 @@ and, per route, <save_name>/metric_info.json (Bench2Drive's, wzbench.runner.b2d)
 results.json is the only JSON file at the top, so Bench2Drive's tools/merge_route_json.py, which reads every
 top-level *.json, sees only it; :func:`summary_path` finds a summary in a folder written before (top level).
 
-All three are rewritten atomically (temporary file + rename) after every route, from the records held here, so
-a run killed at any moment leaves complete files behind and `--resume` continues from them.
+All three are rewritten atomically (temporary file + rename, mode 0644, through no symbolic link inside the run
+folder) after every route, from the records held here, so a run killed at any moment leaves complete files behind
+and `--resume` continues from them. wzbench/results.prev.json is a copy of results.json written right after it:
+when something else cut results.json, `--resume` keeps the cut file (wzbench/results.unreadable-N.json), takes
+the records from the copy and re-runs the routes routes.csv lists beyond it (its rows lack the infraction lists
+a record needs). A write that fails (a full disk) is one line naming the file and the command that resumes.
 """
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
+import os
+import shutil
 from pathlib import Path
 
 from wzbench import PROTOCOL, __version__
@@ -25,6 +32,9 @@ RESULTS = "results.json"
 ROUTES_CSV = "routes.csv"
 SUMMARY = "wzbench/summary.json"
 OLD_SUMMARY = "summary.json"  # where folders written before the Bench2Drive layout have it
+BACKUP = "wzbench/results.prev.json"  # results.json again, for --resume when something cut results.json
+UNREADABLE = "wzbench/results.unreadable-{}.json"  # where --resume keeps a results.json it could not read
+FILES = (RESULTS, BACKUP, ROUTES_CSV, SUMMARY, OLD_SUMMARY)  # what the store writes (or removes) under --out
 # header fields that must match for --resume to continue a file
 RESUME_FIELDS = ("protocol", "agent", "routes_file", "repetitions", "base_seed", "tick_cap")
 CSV_COLUMNS = ("route_id", "repetition", "layout_id", "town", "family", "device_type", "weather", "driving_score",
@@ -42,13 +52,16 @@ class ResultsStore:
     `weather_id`, `town_name`, `family`, `device_type`.
     """
 
-    def __init__(self, out_dir: str | Path, header: dict, schedule: list[dict], resume: bool):
+    def __init__(self, out_dir: str | Path, header: dict, schedule: list[dict], resume: bool,
+                 resume_command: str | None = None):
         self.out = Path(out_dir)
         self.header = dict(header)
         self.schedule = schedule
         self.order = {s["route_id"]: i for i, s in enumerate(schedule)}
         self.records: dict[str, dict] = {}
         self.sensors: list[str] = []
+        self.resume_command = resume_command  # named by the error a failed write gives
+        self.notes: list[str] = []  # what --resume recovered, one line each
         path = self.out / RESULTS
         if path.exists():
             if not resume:
@@ -57,10 +70,16 @@ class ResultsStore:
             self._load(path)
 
     def _load(self, path: Path) -> None:
+        cut = None
         try:
             data = json.loads(path.read_text())
+        except ValueError as exc:  # cut short or garbled (UnicodeDecodeError too): rebuild from what is on disk
+            cut, (data, from_backup) = exc, self._backup()
+        except OSError as exc:
+            raise InputError(str(path), "<file>", f"cannot resume from this file ({exc.strerror})") from None
+        try:
             records = data["_checkpoint"]["records"]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+        except (KeyError, TypeError) as exc:
             raise InputError(str(path), "_checkpoint.records", f"cannot resume from this file ({exc})") from None
         for name in RESUME_FIELDS:
             if data.get(name) != self.header.get(name):
@@ -86,6 +105,51 @@ class ResultsStore:
         self.sensors = list(data.get("sensors") or [])
         if not self.header.get("track"):
             self.header["track"] = data.get("track")
+        if cut is not None:
+            self._note_recovery(path, cut, from_backup)
+
+    def _backup(self) -> tuple[dict, bool]:
+        """(the document of wzbench/results.prev.json, True), or (this run's header with no records, False)."""
+        try:
+            data = json.loads((self.out / BACKUP).read_text())
+            if isinstance(data["_checkpoint"]["records"], list):
+                return data, True
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        return {**self.header, "_checkpoint": {"records": []}}, False
+
+    def _note_recovery(self, path: Path, exc: ValueError, from_backup: bool) -> None:
+        """Keep the unreadable results.json under wzbench/ and say what was recovered and what is re-run."""
+        n = 1
+        while os.path.lexists(self.out / UNREADABLE.format(n)):  # never onto a file or link already there
+            n += 1
+        kept = self.out / UNREADABLE.format(n)
+        kept.parent.mkdir(exist_ok=True)
+        shutil.copyfile(path, kept)  # a copy: results.json stays until the first write replaces it
+        done = self.done_keys()
+        rerun = self.csv_keys() - done
+        source = f"from {BACKUP}" if from_backup else f"({BACKUP} is missing or unreadable)"
+        why = f" (in {ROUTES_CSV}, whose rows lack a record's infraction lists)" if rerun else ""
+        self.notes.append(f"resume: {RESULTS} was unreadable ({str(exc)[:120]}); recovered {len(done)} routes "
+                          f"{source}, {len(rerun)} to re-run{why}; the unreadable file is kept as {kept}")
+
+    def csv_keys(self) -> set[str]:
+        """The scheduled route keys routes.csv has a whole row for (a row cut short is skipped)."""
+        try:
+            text = (self.out / ROUTES_CSV).read_text()
+        except (OSError, ValueError):
+            return set()
+        keys = set()
+        for row in csv.DictReader(io.StringIO(text)):
+            try:
+                if None in row.values() or None in row:
+                    continue  # cut short, or with cells beyond the header
+                key = scoring.route_key(int(row["route_id"]), int(row["repetition"]))
+            except (KeyError, TypeError, ValueError):
+                continue
+            if key in self.order:
+                keys.add(key)
+        return keys
 
     # ------------------------------------------------------------------------------------------------- state
     def done_keys(self) -> set[str]:
@@ -144,12 +208,24 @@ class ResultsStore:
         return buf.getvalue()
 
     def write(self) -> None:
+        """Rewrite every file; a failed write (OSError: a full disk, a link planted in --out) is an InputError
+        naming the file and the command that resumes. The files as written before stay whole."""
         self.out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(self.out / RESULTS, json.dumps(self.results_json(), indent=2) + "\n")
-        atomic_write_text(self.out / ROUTES_CSV, self.routes_csv())
-        (self.out / SUMMARY).parent.mkdir(exist_ok=True)
-        atomic_write_text(self.out / SUMMARY, json.dumps(self.summary_json(), indent=2) + "\n")
+        results = json.dumps(self.results_json(), indent=2) + "\n"
+        files = ((RESULTS, results), (BACKUP, results), (ROUTES_CSV, self.routes_csv()),
+                 (SUMMARY, json.dumps(self.summary_json(), indent=2) + "\n"))
+        for name, text in files:
+            try:
+                atomic_write_text(self.out / name, text, root=self.out)
+            except OSError as exc:
+                raise self._write_error(self.out / name, exc) from None
         (self.out / OLD_SUMMARY).unlink(missing_ok=True)  # a resumed old folder: one summary, not at the top
+
+    def _write_error(self, path: Path, exc: OSError) -> InputError:
+        full = exc.errno in (errno.ENOSPC, errno.EDQUOT)
+        why = f"{'disk full' if full else 'cannot write'} ({exc.strerror or exc})"
+        then = f"resume with: {self.resume_command}" if self.resume_command else "rerun with --resume"
+        return InputError(str(path), "<write>", f"{why}; {'free space' if full else 'fix that'} and {then}")
 
 
 def b2d_summary(records: list[dict]) -> dict:

@@ -11,21 +11,24 @@ import dataclasses
 import hashlib
 import json
 import os
+import shlex
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from wzbench import PROTOCOL, SEED_NAMESPACE, pins
 from wzbench.api.config import parse_agent_config
+from wzbench.agenthost.sandbox import DEFAULT_AGENT_MEMORY_MB, ISOLATIONS, default_isolation, sandbox_problem
 from wzbench.api.registry import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
 from wzbench.runner import scoring
-from wzbench.runner.episode import RouteTask
+from wzbench.runner.episode import RouteTask, fault_record
 from wzbench.runner.executor import InProcessExecutor, LocalPoolExecutor, RayExecutor, Watchdog
 from wzbench.provenance import run_provenance
 from wzbench.runner.outdir import OutDirLock, check_out_dir, remove_stale_temp
-from wzbench.runner.results import OLD_SUMMARY, RESULTS, ROUTES_CSV, SUMMARY, ResultsStore, format_table
+from wzbench.runner.results import FILES, RESULTS, ResultsStore, format_table
+from wzbench.runner.status import Failure
 
 MAX_RERUNS = 2  # extra attempts for `Simulation crashed`
 
@@ -50,6 +53,8 @@ class RunOptions:
     setup_timeout: float = 300.0
     stall_timeout: float = 120.0
     progress: bool = True
+    isolation: str | None = None  # sandbox | process | none; None: the strongest that works here
+    agent_memory: int = DEFAULT_AGENT_MEMORY_MB  # MiB of address space per isolated agent
 
 
 def derive_seed(base: int, route_id: int, repetition: int) -> int:
@@ -73,6 +78,13 @@ def _check_options(o: RunOptions) -> None:
         raise InputError("--executor", o.executor, "unknown executor (allowed: local, ray)")
     if o.videos not in ("none", "failed", "all"):
         raise InputError("--videos", o.videos, "unknown value (allowed: none, failed, all)")
+    if o.isolation is not None and o.isolation not in ISOLATIONS:
+        raise InputError("--isolation", o.isolation, f"unknown value (allowed: {', '.join(ISOLATIONS)})")
+    if o.isolation == "sandbox" and sandbox_problem():
+        raise InputError("--isolation", "sandbox", f"not available here: {sandbox_problem()} (apt-get install "
+                         "bubblewrap; or --isolation process)")
+    if isinstance(o.agent_memory, bool) or not isinstance(o.agent_memory, int) or o.agent_memory < 256:
+        raise InputError("--agent-memory", str(o.agent_memory), "must be an integer of at least 256 (MiB)")
     if o.executor == "ray":
         try:
             import ray  # noqa: F401
@@ -116,11 +128,38 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
                              weather_id=e.weather_id, weather=dict(e.weather), agent=agent, agent_config=config,
                              tick_cap=o.tick_cap, agent_timeout=o.agent_timeout, setup_timeout=o.setup_timeout,
                              videos=o.videos, video_dir=video_dir, run_dir=o.out, layout_id=e.layout_id,
+                             isolation=o.isolation or "none", agent_memory=o.agent_memory,
+                             hidden=(str(Path(o.out).resolve()),) if o.out else (),
                              family=meta["family"], device_type=meta["device_type"])
             tasks.append(task)
             schedule.append({"route_id": task.key, "weather_id": e.weather_id, "town_name": e.town,
                              "family": meta["family"], "device_type": meta["device_type"]})
     return tasks, schedule
+
+
+RESUME_FLAGS = ("routes", "layouts", "route_ids", "repetitions", "seed", "workers", "executor", "address", "videos",
+                "tick_cap", "agent_config", "agent_timeout", "setup_timeout", "stall_timeout")
+
+
+def resume_command(o: RunOptions) -> str:
+    """The `wzbench run` command line that continues this run (the options that differ from the defaults)."""
+    default = RunOptions(agent=o.agent)
+    args = ["wzbench", "run", "--agent", o.agent]
+    for name in RESUME_FLAGS:
+        value = getattr(o, name)
+        if value is not None and value != getattr(default, name):
+            args += [f"--{name.replace('_', '-')}", str(value)]
+    return shlex.join(args + ["--out", str(o.out), "--resume"])
+
+
+def _own_record(task: RouteTask, record, info) -> tuple[dict, dict]:
+    """(record, info) when the record is the task's own; else an `Agent crashed` record for the task: a record
+    naming another route (or none) is never stored, under its key or the task's."""
+    key = record.get("route_id") if isinstance(record, dict) else None
+    if key == task.key:
+        return record, info if isinstance(info, dict) else {}
+    fault = f"the route's worker returned a record for {str(key)[:80]!r}, not for {task.key}; it was discarded"
+    return fault_record(task, Failure.AGENT_CRASHED, fault), {}
 
 
 def _default_out(agent_name: str) -> str:
@@ -159,8 +198,8 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     output folder) is checked before anything is written: a fault there is an InputError, never a route's
     status. The output folder is then locked for the whole run (wzbench.runner.outdir)."""
     _check_options(o)
-    o = dataclasses.replace(o, out=o.out or _default_out(o.agent))
-    out = check_out_dir(o.out)
+    o = dataclasses.replace(o, out=o.out or _default_out(o.agent), isolation=o.isolation or default_isolation())
+    out = check_out_dir(o.out, FILES)  # a symbolic link planted where the run writes: refused here
     pins.apply_torch()  # before the agent's module can import torch (wzbench.pins)
     try:
         pins.onnxruntime_isa()
@@ -183,16 +222,25 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
                          "or choose another --out")
     weights = agent.weights_files(tasks[0].agent_config) if tasks else []
     provenance = run_provenance(o.routes, weights, o.layouts)
+    provenance["isolation"] = o.isolation
+    if o.isolation == "none":
+        print("wzbench: --isolation none: the agent runs in the judge's process and could reach its score; "
+              "use it for debugging only", file=sys.stderr)
     with OutDirLock(out):
-        remove_stale_temp(out, (RESULTS, ROUTES_CSV, SUMMARY, OLD_SUMMARY))
+        remove_stale_temp(out, FILES)
         return _run_locked(o, tasks, schedule, provenance)
 
 
 def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict], provenance: dict) -> tuple[dict, int]:
     header = {"protocol": PROTOCOL, "agent": o.agent, "track": None, "routes_file": str(o.routes),
               "route_ids": o.route_ids or "all", "repetitions": o.repetitions, "base_seed": o.seed,
-              "tick_cap": o.tick_cap, "scheduled": len(schedule), "provenance": provenance}
-    store = ResultsStore(o.out, header, schedule, resume=o.resume)
+              "tick_cap": o.tick_cap, "scheduled": len(schedule), "provenance": provenance,
+              # what `wzbench audit` re-drives with: the one config dict the agent was built with (registry
+              # defaults < --agent-config < environment overrides) and --layouts
+              "agent_config": tasks[0].agent_config if tasks else None, "layouts": o.layouts}
+    store = ResultsStore(o.out, header, schedule, resume=o.resume, resume_command=resume_command(o))
+    for note in store.notes:  # what --resume recovered from a cut results.json
+        print(note, flush=True)
     done = store.done_keys()
     todo = [t for t in tasks if t.key not in done]
     store.write()
@@ -200,6 +248,7 @@ def _run_locked(o: RunOptions, tasks: list[RouteTask], schedule: list[dict], pro
     progress = _Progress(len(todo), o.progress)
 
     def on_done(task: RouteTask, record: dict, info: dict):
+        record, info = _own_record(task, record, info)
         if scoring.is_crashed(record) and task.attempt <= MAX_RERUNS:
             progress.line(f"{task.key:<26} {record['status']} ({record.get('fault', '')}); "
                           f"re-running with the same seed ({task.attempt + 1}/{MAX_RERUNS + 1})")

@@ -15,10 +15,11 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from types import SimpleNamespace
 
 from wzbench.api.contract import construct_agent, decision_every, provenance_of, track_of
 from wzbench.api.registry import AgentSpec
-from wzbench.api.sensors import SensorError, SensorSpec, validate_sensors
+from wzbench.api.sensors import GROUND_TRUTH, SensorError, SensorSpec, validate_sensors
 from wzbench.clock import DT
 from wzbench.control import Control
 from wzbench.errors import AgentFault
@@ -130,8 +131,15 @@ class AgentSession:
     """
 
     def __init__(self, spec: AgentSpec, config: dict, *, setup_timeout: float = 300.0, step_timeout: float = 60.0,
-                 heartbeat: Heartbeat | None = None):
+                 heartbeat: Heartbeat | None = None, isolation: str = "none", agent_memory: int | None = None,
+                 hidden: list[Path] | None = None):
         self.spec = spec
+        self.isolation = isolation  # none: the agent in this process; process / sandbox: wzbench.agenthost
+        self.agent_memory = agent_memory
+        self.hidden = list(hidden or [])
+        self.host = None  # the HostedAgent (isolation process / sandbox)
+        self.want_overlay = False  # ask the agent's debug overlay after each decision (a recorded route)
+        self._overlay = (None, "")
         self.config = config  # the route's own config (route_config)
         self.setup_timeout = setup_timeout
         self.step_timeout = step_timeout
@@ -155,9 +163,23 @@ class AgentSession:
         self.limit.__exit__(*exc)
 
     # ---------------------------------------------------------------------------------------------- set-up
-    def open(self, plan, world, layout, weather_id: str, seed: int) -> None:
-        """Construct, sensors(), validate, setup(plan, config), then the sensor rig on `world`."""
+    def open(self, plan, world, layout, weather_id: str, seed: int, layout_text: str | None = None) -> None:
+        """Construct, sensors(), validate, setup(plan, config), then the sensor rig on `world`. Isolated, the
+        agent is built in its host process and a MAP-track agent gets `layout_text` (the layout file's text)."""
         self.hb.phase(PHASE_SETUP)
+        if self.isolation != "none":
+            self._open_hosted(plan, layout_text)
+        else:
+            self._open_here(plan)
+        self.hb.phase(PHASE_SIM)
+        try:
+            self.observer = Observer(self.specs, world, layout, weather_id, seed)
+        except SensorError as exc:
+            raise EpisodeFault(Failure.SENSORS_INVALID, str(exc)) from None
+        except Exception as exc:
+            raise EpisodeFault(Failure.SIM_CRASHED, fault_text(exc)) from None
+
+    def _open_here(self, plan) -> None:
         t0 = time.perf_counter()
         remaining = lambda: max(0.001, self.setup_timeout - (time.perf_counter() - t0))  # noqa: E731
         try:
@@ -179,13 +201,31 @@ class AgentSession:
             raise EpisodeFault(Failure.AGENT_SETUP, f"set-up took longer than {self.setup_timeout:g} s") from None
         except (Exception, SystemExit) as exc:  # an agent calling sys.exit() is still only the agent's fault
             raise EpisodeFault(Failure.AGENT_SETUP, fault_text(exc)) from None
-        self.hb.phase(PHASE_SIM)
+
+    def _open_hosted(self, plan, layout_text: str | None) -> None:
+        from wzbench.agenthost.client import AgentCallError, HostedAgent
+
+        deadline = time.monotonic() + self.setup_timeout
         try:
-            self.observer = Observer(self.specs, world, layout, weather_id, seed)
-        except SensorError as exc:
-            raise EpisodeFault(Failure.SENSORS_INVALID, str(exc)) from None
-        except Exception as exc:
-            raise EpisodeFault(Failure.SIM_CRASHED, fault_text(exc)) from None
+            self.host = HostedAgent(self.spec, self.isolation, self.agent_memory, self.hidden)
+        except OSError as exc:  # the harness could not start the process: never the agent's fault
+            raise EpisodeFault(Failure.SIM_CRASHED, f"agent host did not start: {exc}") from None
+        try:
+            self.track, raw_specs, not_data = self.host.open(copy.deepcopy(self.config), deadline)
+            if raw_specs is None:
+                raise EpisodeFault(Failure.SENSORS_INVALID, not_data)
+            try:
+                self.specs = validate_sensors(raw_specs, self.track)
+            except SensorError as exc:
+                raise EpisodeFault(Failure.SENSORS_INVALID, str(exc)) from None
+            wants_world = any(s.type == GROUND_TRUTH for s in self.specs)
+            hz, self.provenance = self.host.setup(plan, self.config, layout_text if wants_world else None, deadline)
+            self.every = decision_every(SimpleNamespace() if hz is None else SimpleNamespace(decision_hz=hz))
+        except AgentCallError as exc:
+            text = f"set-up took longer than {self.setup_timeout:g} s" if exc.timed_out else exc.text
+            raise EpisodeFault(Failure.AGENT_SETUP, text) from None
+        except (TypeError, ValueError) as exc:  # decision_hz out of range or not a number
+            raise EpisodeFault(Failure.AGENT_SETUP, fault_text(exc)) from None
 
     # -------------------------------------------------------------------------------------------- stepping
     def decides(self, tick: int) -> bool:
@@ -203,18 +243,52 @@ class AgentSession:
             raise EpisodeFault(Failure.SIM_CRASHED, fault_text(exc)) from None
         self.hb.phase(PHASE_AGENT)
         t1 = time.perf_counter()
-        try:
-            self.control = as_control(self.limit.call(self.step_timeout, self.agent.run_step, obs, tick * DT))
-        except AgentTimeout:
-            raise EpisodeFault(Failure.AGENT_CRASHED, f"run_step took longer than {self.step_timeout:g} s") from None
-        except (Exception, SystemExit) as exc:
-            raise EpisodeFault(Failure.AGENT_CRASHED, fault_text(exc)) from None
+        if self.host is not None:
+            self.control = self._step_hosted(obs, tick * DT)
+        else:
+            self.control = self._step_here(obs, tick * DT)
         self.decisions += 1
         self.sensor_s += t1 - t0
         self.agent_s += time.perf_counter() - t1
         self.last_obs = obs
         self.hb.phase(PHASE_SIM)
         return self.control
+
+    def _step_here(self, obs, timestamp: float) -> Control:
+        try:
+            return as_control(self.limit.call(self.step_timeout, self.agent.run_step, obs, timestamp))
+        except AgentTimeout:
+            raise EpisodeFault(Failure.AGENT_CRASHED, f"run_step took longer than {self.step_timeout:g} s") from None
+        except (Exception, SystemExit) as exc:
+            raise EpisodeFault(Failure.AGENT_CRASHED, fault_text(exc)) from None
+
+    def _step_hosted(self, obs, timestamp: float) -> Control:
+        from wzbench.agenthost.client import AgentCallError
+
+        try:
+            control, overlay, overlay_error = self.host.step(obs, timestamp, self.step_timeout, self.want_overlay)
+        except AgentCallError as exc:
+            text = f"run_step took longer than {self.step_timeout:g} s" if exc.timed_out else exc.text
+            raise EpisodeFault(Failure.AGENT_CRASHED, text) from None
+        self._overlay = (overlay, overlay_error)
+        return control
+
+    def overlay_hook(self):
+        """The agent's debug overlay for its last decision, as a zero-argument callable the recorder calls (it
+        raises what the hook raised), or None when the agent has no ``debug_overlay()``."""
+        if self.host is None:
+            hook = getattr(self.agent, "debug_overlay", None)
+            return hook if callable(hook) else None
+        if not self.host.has_overlay:
+            return None
+
+        def received():
+            overlay, error = self._overlay
+            if error:
+                raise RuntimeError(error)
+            return overlay
+
+        return received
 
     def timing(self) -> dict:
         """Wall clock (not deterministic): decisions and mean ms per decision in the sensors and in run_step."""
@@ -225,6 +299,13 @@ class AgentSession:
     # ------------------------------------------------------------------------------------------- tear-down
     def destroy(self) -> str:
         """Call the agent's destroy() (optional) under the set-up limit; the fault text, or ''."""
+        if self.host is not None:
+            host, self.host = self.host, None
+            try:
+                problem = host.destroy(self.setup_timeout)
+            finally:
+                host.close()
+            return problem
         agent, self.agent = self.agent, None
         if agent is None or not hasattr(agent, "destroy"):
             return ""

@@ -5,16 +5,19 @@ file, the field path (e.g. ``devices[3].type``) and what is allowed.
 
 Layout ids become file names by one rule only, :func:`layout_path`: an id matches ``^[A-Za-z0-9][A-Za-z0-9_.-]*$``
 (no slash, no leading dot) and names ``<id>.json`` directly in a layouts folder (a route file's folder is
-``<xml dir>/layouts`` unless `wzbench run --layouts` names another), so no id can reach a file outside that folder.
+``<xml dir>/layouts`` unless `wzbench run --layouts` names another) and, when that file is a symbolic link, must
+resolve inside the folder, so no id can reach a file outside it.
 """
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import math
 import os
 import re
-import tempfile
+import secrets
+import stat
 import typing
 from pathlib import Path
 
@@ -191,8 +194,15 @@ def check_layout_id(value, source: str, field: str) -> str:
 
 def layout_path(layout_id: str, root: str | os.PathLike, source: str = "layout", field: str = "layout") -> Path:
     """The file of `layout_id` in the layouts folder `root`; InputError (naming `source` and `field`) for an id
-    that breaks the rule. The file need not exist."""
-    return Path(root) / f"{check_layout_id(layout_id, source, field)}.json"
+    that breaks the rule, or for a file that is a symbolic link resolving outside `root` (a link to another file
+    in the folder is fine). The file need not exist."""
+    path = Path(root) / f"{check_layout_id(layout_id, source, field)}.json"
+    if path.is_symlink():
+        target, folder = path.resolve(), Path(root).resolve()
+        if not target.is_relative_to(folder):
+            raise InputError(source, field, f"layout file {path} is a symbolic link to {target}, outside the layouts "
+                                            f"folder {folder} (allowed: a file in that folder)")
+    return path
 
 
 def layouts_dir_of(routes_file: str | os.PathLike) -> Path:
@@ -202,6 +212,12 @@ def layouts_dir_of(routes_file: str | os.PathLike) -> Path:
 
 def load_layout(path: str | os.PathLike) -> M.Layout:
     """Read and type-check one layout file; raises InputError on any problem."""
+    return read_layout(path)[0]
+
+
+def read_layout(path: str | os.PathLike) -> tuple[M.Layout, str]:
+    """The layout of one file and the file's text (what an isolated MAP-track agent is sent); InputError on any
+    problem."""
     source = str(path)
     try:
         text = Path(path).read_text()
@@ -211,24 +227,68 @@ def load_layout(path: str | os.PathLike) -> M.Layout:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(source, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
-    return layout_from_dict(data, source)
+    return layout_from_dict(data, source), text
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write via a temporary file and rename, so a reader never sees half a file."""
+class LinkRefused(OSError):
+    """A symbolic link where :func:`atomic_write_text` was told to follow none (errno ELOOP)."""
+
+    def __init__(self, path: str | os.PathLike):
+        super().__init__(errno.ELOOP, f"{path} is a symbolic link; not written through it")
+
+
+def _open_folder(root: Path, parts: tuple[str, ...]) -> int:
+    """A descriptor of ``root/parts...``, creating missing folders; no component below `root` may be a link."""
+    fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    for i, part in enumerate(parts):
+        try:
+            try:
+                os.mkdir(part, 0o755, dir_fd=fd)
+            except FileExistsError:
+                pass
+            if stat.S_ISLNK(os.stat(part, dir_fd=fd, follow_symlinks=False).st_mode):
+                raise LinkRefused(root.joinpath(*parts[:i + 1]))
+            nfd = os.open(part, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC, dir_fd=fd)
+        finally:
+            os.close(fd)
+        fd = nfd
+    return fd
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, root: str | os.PathLike | None = None) -> None:
+    """Write via a temporary file and rename, so a reader never sees half a file; mode 0644 (less the umask).
+
+    With `root` (a folder above `path`), no folder between `root` and `path` and not `path` itself may be a
+    symbolic link (:class:`LinkRefused`, nothing written): the file is written inside `root` or not at all."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    if root is None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        dfd = os.open(path.parent, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    else:
+        dfd = _open_folder(Path(root), path.parent.relative_to(root).parts)
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        if root is not None:
+            try:
+                if stat.S_ISLNK(os.stat(path.name, dir_fd=dfd, follow_symlinks=False).st_mode):
+                    raise LinkRefused(path)
+            except FileNotFoundError:
+                pass
+        tmp = f".{path.name}.{secrets.token_hex(4)}.tmp"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644, dir_fd=dfd)
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path.name, src_dir_fd=dfd, dst_dir_fd=dfd)  # replaces a link, never follows it
+        except BaseException:
+            try:
+                os.unlink(tmp, dir_fd=dfd)
+            except FileNotFoundError:
+                pass
+            raise
+    finally:
+        os.close(dfd)
 
 
 def save_layout(layout: M.Layout, path: str | os.PathLike) -> None:

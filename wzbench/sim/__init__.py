@@ -4,10 +4,22 @@ Public API (docs/contracts.md, World section)::
 
     world = wzbench.sim.compile(layout, seed, traffic=True)
     events = world.step(Control(throttle, steer, brake))
-"""
-from wzbench.sim.traffic import TrafficVehicle
-from wzbench.sim.vehicle import EgoState, turning_radius
-from wzbench.sim.world import DT, ContactEvent, DeviceArrays, World, compile
 
-__all__ = ["DT", "ContactEvent", "DeviceArrays", "EgoState", "TrafficVehicle", "World", "compile",
-           "turning_radius"]
+The names below load on first use, so importing a light submodule (``wzbench.sim.vehicle``: the ego's
+published parameters) does not bring in highway-env and pymunk.
+"""
+import importlib
+
+_EXPORTS = {"TrafficVehicle": "wzbench.sim.traffic", "EgoState": "wzbench.sim.vehicle",
+            "turning_radius": "wzbench.sim.vehicle", "DT": "wzbench.sim.world", "ContactEvent": "wzbench.sim.world",
+            "DeviceArrays": "wzbench.sim.world", "World": "wzbench.sim.world", "compile": "wzbench.sim.world"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wzbench.sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

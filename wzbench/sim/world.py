@@ -35,6 +35,7 @@ from wzbench.sim import vehicle as V
 from wzbench.sim.grid import AllPairs, Grid
 from wzbench.sim.road import build_network, build_paths
 from wzbench.sim.traffic import TrafficVehicle, step_traffic
+from wzbench.tables import DeviceArrays
 
 EGO_KEY = -1
 TRAFFIC_ID0 = 1000
@@ -51,26 +52,6 @@ PROP_BLUEPRINTS = {
     "worker": "walker.pedestrian.worker",
 }
 TRAFFIC_BLUEPRINT = "vehicle.lincoln.mkz_2020"
-
-
-@dataclass(frozen=True, slots=True)
-class DeviceArrays:
-    """Column arrays of devices (or props). The world's own tables are live views of its state (xy / yaw /
-    height / knocked move); agents get sealed copies with read-only arrays (wzbench.privileged)."""
-
-    ids: np.ndarray
-    types: np.ndarray  # str: device type, or prop kind
-    xy: np.ndarray
-    yaw: np.ndarray
-    length: np.ndarray
-    width: np.ndarray
-    height: np.ndarray
-    knocked: np.ndarray
-    blueprints: np.ndarray
-    classes: np.ndarray  # "static" | "pedestrian"
-
-    def __len__(self) -> int:
-        return len(self.ids)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,154 @@
+"""The judge's side of an agent host (:class:`HostedAgent`): start the host process, send it requests, check
+every reply, end it. Nothing the host sends is executed or unpickled: replies are size-capped JSON objects
+whose fields are checked here (a control is five plain values, validated as an in-process agent's Control)."""
+from __future__ import annotations
+
+import json
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+
+from wzbench.agenthost.sandbox import HostProcess
+from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, WireError, encode_value, nbytes_of, recv_frame,
+                                    send_frame)
+from wzbench.control import Control
+
+PROVENANCE_LIMIT = 4096
+_SCALAR_DTYPES = ("<f8", "<f4", "<f2", "|b1")
+
+
+class AgentCallError(Exception):
+    """A request the agent failed: it raised (`text` is its one line), overran (`timed_out`) or its process
+    ended or broke the protocol (`ended`)."""
+
+    def __init__(self, text: str, timed_out: bool = False, ended: bool = False):
+        super().__init__(text)
+        self.text = text[:500]
+        self.timed_out = timed_out
+        self.ended = ended
+
+
+class HostedAgent:
+    """An agent in its own process, for one route."""
+
+    def __init__(self, agent_spec, isolation: str, memory_mb: int | None = None, hidden: list[Path] | None = None):
+        self.spec = agent_spec
+        self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        self.arena = Arena()
+        try:
+            self.process = HostProcess(isolation, agent_spec.name, (child.fileno(), self.arena.fd), memory_mb,
+                                       list(hidden or []))
+        finally:
+            child.close()
+        self.has_overlay = False
+        self.broken = ""  # why the host can no longer be asked anything (it overran or ended)
+
+    # ------------------------------------------------------------------------------------------------- calls
+    def _call(self, doc: dict, deadline: float | None) -> dict:
+        if self.broken:
+            raise AgentCallError(self.broken, ended=True)
+        try:
+            send_frame(self.sock, doc)
+            reply = recv_frame(self.sock, MAX_REPLY, deadline)
+        except PeerTimeout:
+            self.broken = "not asked: an earlier call overran"
+            raise AgentCallError("timed out", timed_out=True) from None
+        except WireError as exc:
+            how = self.process.exit_text(wait=2.0)  # a host that closed its end is usually dying: name how
+            self.broken = "not asked: the agent process had ended"
+            raise AgentCallError(f"agent process ended ({how})" if how else f"agent process: {exc}",
+                                 ended=True) from None
+        except OSError as exc:
+            self.broken = "not asked: the agent process had ended"
+            raise AgentCallError(f"agent process ended ({self.process.exit_text() or exc})", ended=True) from None
+        if reply.get("ok") is not True:
+            raise AgentCallError(str(reply.get("error") or "the agent host reported a failure"))
+        return reply
+
+    def _with_arrays(self, doc: dict, values: dict) -> dict:
+        """`doc` plus `values` encoded, their arrays in the arena."""
+        self.arena.begin(sum(nbytes_of(v) for v in values.values()))
+        doc.update({k: encode_value(v, self.arena) for k, v in values.items()})
+        doc["arena"] = self.arena.size
+        return doc
+
+    def open(self, config: dict, deadline: float) -> tuple[str, list | None, str]:
+        """Construct the agent and ask its sensors: (track, sensor dicts or None, why they are not data)."""
+        a = self.spec
+        reply = self._call({"op": "open", "agent": {"name": a.name, "target": a.target, "defaults": a.defaults},
+                            "config": config}, deadline)
+        track, sensors = reply.get("track"), reply.get("sensors")
+        if not isinstance(track, str):
+            raise AgentCallError("the agent's track is not a string")
+        if sensors is not None and not isinstance(sensors, list):
+            raise AgentCallError("sensors() did not give a list")
+        return track, sensors, str(reply.get("sensors_error") or "")[:500]
+
+    def setup(self, plan, config: dict, layout_text: str | None, deadline: float) -> tuple[object, dict | None]:
+        """setup(plan, config): (the agent's decision_hz as it gave it, its provenance or None)."""
+        arrays = {"plan": {"xy": plan.xy, "commands": plan.commands, "gnss": plan.gnss, "length": plan.length}}
+        if layout_text is not None:
+            arrays["layout"] = np.frombuffer(layout_text.encode(), np.uint8)
+        reply = self._call(self._with_arrays({"op": "setup", "config": config, "layout": None}, arrays), deadline)
+        hz = reply.get("decision_hz")
+        if hz is not None and (isinstance(hz, bool) or not isinstance(hz, (int, float))):
+            hz = f"not a number: {str(hz)[:80]}"
+        self.has_overlay = reply.get("overlay") is True
+        return hz, _provenance(reply.get("provenance"))
+
+    def step(self, obs, timestamp: float, timeout: float, overlay: bool) -> tuple[Control, object, str]:
+        """run_step(obs, timestamp): (the control, the debug overlay or None, the overlay hook's error)."""
+        data = {sid: obs[sid] for sid in obs}
+        self.arena.begin(sum(nbytes_of(v) for _, v in data.values()))
+        doc = {"op": "step", "frame": obs.frame, "timestamp": timestamp, "overlay": overlay,
+               "data": {sid: [f, encode_value(v, self.arena)] for sid, (f, v) in data.items()},
+               "arena": self.arena.size}
+        reply = self._call(doc, time.monotonic() + timeout)
+        return _control(reply.get("control")), reply.get("overlay"), str(reply.get("overlay_error") or "")[:300]
+
+    def destroy(self, timeout: float) -> str:
+        """The agent's destroy(): '' or what went wrong (not called on a host that overran or ended)."""
+        if self.broken:
+            return ""
+        try:
+            self._call({"op": "destroy"}, time.monotonic() + timeout)
+        except AgentCallError as exc:
+            return exc.text
+        return ""
+
+    def close(self) -> None:
+        """End the host process and everything it started; free the socket and the arena."""
+        try:
+            self.sock.close()
+        finally:
+            self.process.end()
+            self.arena.close()
+
+
+def _control(fields) -> Control:
+    if not (isinstance(fields, list) and len(fields) == 5):
+        raise AgentCallError("the agent host sent no control")
+    values = []
+    for v in fields:
+        if isinstance(v, dict):
+            ref = v.get("$np")
+            if not (isinstance(ref, list) and len(ref) == 2 and ref[0] in _SCALAR_DTYPES
+                    and isinstance(ref[1], (int, float, bool))):
+                raise AgentCallError(f"control field {str(v)[:80]} is not a number")
+            v = np.dtype(ref[0]).type(ref[1])
+        elif v is not None and not isinstance(v, (bool, int, float)):
+            raise AgentCallError(f"control field {str(v)[:80]} is not a number")
+        values.append(v)
+    try:
+        return Control(*values).validated()
+    except Exception as exc:  # AgentFault: the agent's invalid control, in its words
+        raise AgentCallError(str(exc)) from None
+
+
+def _provenance(value) -> dict | None:
+    if not isinstance(value, dict):
+        return None
+    text = json.dumps(value, sort_keys=True, allow_nan=False)
+    return json.loads(text) if len(text) <= PROVENANCE_LIMIT else None

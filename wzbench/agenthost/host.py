@@ -1,0 +1,214 @@
+"""The agent host: ``python -m wzbench.agenthost --socket FD --arena FD``, one process per agent per route.
+
+It imports the agent, builds it, and answers the judge's requests over the socket (wzbench.agenthost.wire):
+``open`` (construct, sensors()), ``setup`` (the route plan, the config, the layout for MAP agents), ``step``
+(one observation -> one control, and the debug overlay when the route is recorded) and ``destroy``. Everything
+it says is plain JSON that the judge checks; the world, the criteria and the records are in another process.
+The judge times every request and ends this process (and everything it started) when a route ends.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.abc
+import importlib.util
+import json
+import os
+import socket
+import sys
+import traceback
+from pathlib import Path
+
+OVERLAY_LIMIT = 64 * 1024  # bytes of JSON for one debug overlay
+PROVENANCE_LIMIT = 4096
+
+
+def fault_text(exc: BaseException) -> str:
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
+    return f"{type(exc).__name__}: {exc}{where}"[:500]
+
+
+class _PinnedOnnxRuntime(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports ONNX Runtime under the machine pin (wzbench.pins.apply_onnxruntime) the first time an agent asks
+    for it, as the judge's worker did before; agents that never use it do not pay for the import."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "onnxruntime":
+            return None
+        sys.meta_path.remove(self)
+        from wzbench import pins
+
+        pins.apply_onnxruntime()
+        if "onnxruntime" not in sys.modules:
+            return None  # not installed: the normal ImportError follows
+        return importlib.util.spec_from_loader(name, self, origin=getattr(sys.modules[name], "__file__", None))
+
+    def create_module(self, spec):
+        return sys.modules[spec.name]
+
+    def exec_module(self, module):
+        pass
+
+
+class Host:
+    def __init__(self, sock: socket.socket, arena_fd: int):
+        from wzbench.agenthost.wire import Arena
+
+        self.sock = sock
+        self.arena = Arena(fd=arena_fd)
+        self.agent = None
+        self.layout = None
+        self.config: dict = {}
+
+    # --------------------------------------------------------------------------------------------- requests
+    def open(self, req: dict) -> dict:
+        from wzbench.api.contract import construct_agent, track_of
+        from wzbench.api.registry import AgentSpec
+
+        a = req["agent"]
+        spec = AgentSpec(str(a["name"]), str(a["target"]), dict(a.get("defaults") or {}))
+        try:
+            cls = spec.load_class()
+        except Exception as exc:  # InputError included: it loaded in the judge, so now it is the agent's fault
+            return {"ok": False, "error": str(exc)[:500] if type(exc).__name__ == "InputError" else fault_text(exc)}
+        _single_threaded_torch()
+        self.agent = construct_agent(cls, req["config"])
+        track = track_of(self.agent)
+        raw = self.agent.sensors()
+        try:
+            sensors = [_spec_dict(s) for s in raw]
+            json.dumps(sensors, allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            return {"ok": True, "track": str(track), "sensors": None, "sensors_error": f"sensors(): {exc}"[:500]}
+        return {"ok": True, "track": track if isinstance(track, str) else str(track), "sensors": sensors}
+
+    def setup(self, req: dict) -> dict:
+        from wzbench.agenthost.wire import decode_value
+        from wzbench.api.contract import provenance_of
+        from wzbench.api.route_plan import RoutePlan
+
+        self.arena.ensure(int(req.get("arena", 0)))
+        if req.get("layout") is not None:
+            self.layout = _layout_from_text(decode_value(req["layout"], self.arena).tobytes().decode())
+        p = decode_value(req["plan"], self.arena)
+        plan = RoutePlan(xy=p["xy"], commands=p["commands"], gnss=p["gnss"], length=p["length"])
+        self.agent.setup(plan, req["config"])
+        hz = getattr(self.agent, "decision_hz", None)
+        if hz is not None and not isinstance(hz, (int, float)):
+            hz = repr(hz)[:80]
+        return {"ok": True, "decision_hz": hz, "provenance": provenance_of(self.agent),
+                "overlay": callable(getattr(self.agent, "debug_overlay", None))}
+
+    def step(self, req: dict) -> dict:
+        from wzbench.agenthost.wire import decode_value
+        from wzbench.api.observation import Observation
+
+        self.arena.ensure(int(req.get("arena", 0)))
+        frame, timestamp = req["frame"], req["timestamp"]
+        data = {sid: (int(f), decode_value(v, self.arena, self.layout)) for sid, (f, v) in req["data"].items()}
+        control = self.agent.run_step(Observation(frame, timestamp, data), timestamp)
+        reply: dict = {"ok": True, "control": _control_fields(control)}
+        if req.get("overlay"):
+            reply.update(_overlay(self.agent))
+        return reply
+
+    def destroy(self, req: dict) -> dict:
+        agent, self.agent = self.agent, None
+        if agent is not None and callable(getattr(agent, "destroy", None)):
+            agent.destroy()
+        return {"ok": True}
+
+    # ------------------------------------------------------------------------------------------------ loop
+    def serve(self) -> None:
+        from wzbench.agenthost.wire import MAX_REQUEST, WireError, recv_frame, send_frame
+
+        handlers = {"open": self.open, "setup": self.setup, "step": self.step, "destroy": self.destroy}
+        while True:
+            try:
+                req = recv_frame(self.sock, MAX_REQUEST)
+            except WireError:
+                return
+            op = req.get("op")
+            try:
+                reply = handlers[op](req)
+            except (Exception, SystemExit) as exc:  # the agent's fault, reported; the judge decides what it costs
+                reply = {"ok": False, "error": fault_text(exc)}
+            try:
+                send_frame(self.sock, reply, allow_nan=False)
+            except (TypeError, ValueError):  # a NaN, or something that is not data: say so rather than send it
+                send_frame(self.sock, {"ok": False, "error": f"{op}: the agent returned something that is not "
+                                                             "plain finite data (a NaN, an object)"})
+            except OSError:
+                return
+            if op == "destroy":
+                return
+
+
+def _single_threaded_torch() -> None:
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
+
+
+def _spec_dict(spec) -> dict:
+    from wzbench.api.sensors import SensorSpec
+
+    if isinstance(spec, SensorSpec):
+        return spec.to_dict()
+    if isinstance(spec, dict):
+        return dict(spec)
+    raise TypeError(f"a sensor must be a SensorSpec or a dict, got {type(spec).__name__}")
+
+
+def _control_fields(control) -> list:
+    """throttle, steer, brake (a NumPy scalar keeps its type: the judge applies what run_step returned), then
+    hand_brake and reverse; the judge validates them as it validates an in-process agent's Control."""
+    import numpy as np
+
+    from wzbench.control import Control
+
+    from wzbench.errors import AgentFault
+
+    if not isinstance(control, Control):
+        raise AgentFault(f"run_step must return wzbench.control.Control, got {type(control).__name__}")
+    control.validated()  # the in-process check and its words; the judge checks again what arrives
+    out = []
+    for name in ("throttle", "steer", "brake", "hand_brake", "reverse"):
+        v = getattr(control, name)
+        out.append({"$np": [v.dtype.str, v.item()]} if isinstance(v, np.generic) else v)
+    return out
+
+
+def _overlay(agent) -> dict:
+    from wzbench.agenthost.wire import plain_json
+
+    hook = getattr(agent, "debug_overlay", None)
+    if not callable(hook):
+        return {}
+    try:
+        return {"overlay": plain_json(hook(), OVERLAY_LIMIT)}
+    except (Exception, SystemExit) as exc:
+        return {"overlay_error": fault_text(exc)}
+
+
+def _layout_from_text(text: str):
+    from wzbench.privileged import sealed_copy
+    from wzbench.scenarios.layout_io import layout_from_dict
+
+    return sealed_copy(layout_from_dict(json.loads(text)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m wzbench.agenthost")
+    p.add_argument("--socket", type=int, required=True)
+    p.add_argument("--arena", type=int, required=True)
+    args = p.parse_args(argv)
+    sys.meta_path.insert(0, _PinnedOnnxRuntime())
+    sock = socket.socket(fileno=args.socket)
+    Host(sock, args.arena).serve()
+    sock.close()
+    os._exit(0)  # no interpreter teardown: an agent's atexit hooks and threads do not hold the route's end
+
+
+if __name__ == "__main__":
+    sys.exit(main())

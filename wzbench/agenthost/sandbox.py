@@ -1,0 +1,174 @@
+"""How an agent host process is started and ended: the isolation modes and the process bookkeeping.
+
+- ``sandbox``: under bubblewrap (Debian's ``bubblewrap``): the file system read-only except the route's scratch
+  folder (the agent's working directory, also $TMPDIR) and the agent's own cache folder; the run's output
+  folder hidden; no network; its own PID, IPC and UTS namespaces; killed with its parent.
+- ``process``: a plain child in a session of its own, killed when its parent dies; the judge is its child
+  subreaper, so processes the agent double-forks are reparented to the judge and ended with the route.
+- ``none``: no host process; the agent runs in the judge's process (debugging, DAgger rollouts, the gym env).
+
+Either way every process the agent started is ended when its route ends (:meth:`HostProcess.end`), and its
+address space is capped at ``--agent-memory`` (RLIMIT_AS).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from functools import lru_cache
+from pathlib import Path
+
+from wzbench.filecache import cache_dir
+
+ISOLATIONS = ("sandbox", "process", "none")
+DEFAULT_AGENT_MEMORY_MB = 8192  # two workers' agents and judges fit in 24 GB
+PR_SET_PDEATHSIG, PR_SET_CHILD_SUBREAPER = 1, 36
+PROJECT_ROOT = Path(__file__).resolve().parents[2]  # holds wzbench/ and agents/
+
+
+def _libc():
+    return ctypes.CDLL(None, use_errno=True)
+
+
+@lru_cache(maxsize=1)
+def sandbox_problem() -> str | None:
+    """Why bubblewrap cannot run an agent host here (None when it can); probed once per process."""
+    bwrap = shutil.which("bwrap")
+    if bwrap is None:
+        return "bubblewrap (bwrap) is not installed"
+    try:
+        proc = subprocess.run([bwrap, *_bwrap_args(Path("/"), None, [])[1:], sys.executable, "-c", "pass"],
+                              capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"bwrap did not start ({exc})"
+    if proc.returncode != 0:
+        return f"bwrap failed: {proc.stderr.decode(errors='replace').strip()[:200]}"
+    return None
+
+
+def default_isolation() -> str:
+    """The strongest isolation that works on this machine."""
+    return "sandbox" if sandbox_problem() is None else "process"
+
+
+def _bwrap_args(scratch: Path, cache: Path | None, hidden: list[Path]) -> list[str]:
+    args = [shutil.which("bwrap") or "bwrap", "--ro-bind", "/", "/", "--dev", "/dev", "--tmpfs", "/dev/shm",
+            "--proc", "/proc"]
+    needed = [PROJECT_ROOT, Path(sys.prefix), Path(sys.base_prefix), scratch] + ([cache] if cache else [])
+    for path in hidden:  # the run's output folder: neither readable nor writable (unless it holds the code)
+        if path.is_dir() and not any(p == path or path in p.parents for p in needed):
+            args += ["--tmpfs", str(path)]
+    if scratch != Path("/"):
+        args += ["--bind", str(scratch), str(scratch), "--chdir", str(scratch)]
+    if cache is not None:
+        args += ["--bind", str(cache), str(cache)]
+    return args + ["--unshare-all", "--die-with-parent", "--new-session"]
+
+
+def become_subreaper() -> bool:
+    """Make this process the child subreaper of its descendants (Linux); True when it is."""
+    if not sys.platform.startswith("linux"):
+        return False
+    return _libc().prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+
+
+def _children_of(pid: int) -> set[int]:
+    """Live processes whose parent is `pid` (from /proc)."""
+    out = set()
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = Path(entry.path, "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rfind(")") + 2:].split()
+        if len(fields) > 1 and int(fields[1]) == pid and fields[0] != "Z":
+            out.add(int(entry.name))
+    return out
+
+
+def _safe_name(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[-80:] or "agent"
+
+
+class HostProcess:
+    """One agent host process for one route (the socket and arena are already made by the caller)."""
+
+    def __init__(self, isolation: str, agent_name: str, fds: tuple[int, int], memory_mb: int | None,
+                 hidden: list[Path]):
+        self.isolation = isolation
+        self.scratch = Path(tempfile.mkdtemp(prefix="wzbench-agent-"))
+        self.cache = cache_dir("agent-host") / _safe_name(agent_name)
+        self.cache.mkdir(parents=True, exist_ok=True)
+        self.before = _children_of(os.getpid())
+        become_subreaper()
+        cmd = [sys.executable, "-m", "wzbench.agenthost", "--socket", str(fds[0]), "--arena", str(fds[1])]
+        if isolation == "sandbox":
+            cmd = _bwrap_args(self.scratch, self.cache, hidden) + cmd
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(
+            os.pathsep) if p])
+        env.update(TMPDIR=str(self.scratch), WZBENCH_AGENT_SCRATCH=str(self.scratch), WZBENCH_CACHE=str(self.cache),
+                   MPLCONFIGDIR=str(self.scratch / ".matplotlib"))
+        limit = int(memory_mb) * 1024 * 1024 if memory_mb else None
+        self.proc = subprocess.Popen(cmd, pass_fds=fds, cwd=self.scratch, env=env, start_new_session=True,
+                                     stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_limits(limit))
+
+    def exit_text(self, wait: float = 0.0) -> str:
+        """How the process ended, once it has ('exit code 3', 'signal 9'), else '' (after `wait` seconds)."""
+        try:
+            code = self.proc.wait(wait) if wait > 0 else self.proc.poll()
+        except subprocess.TimeoutExpired:
+            code = None
+        if code is None:
+            return ""
+        if code < 0:
+            return f"signal {-code}"
+        if self.isolation == "sandbox" and code > 128:  # bwrap reports its child's death by signal N as 128 + N
+            return f"signal {code - 128}"
+        return f"exit code {code}"
+
+    def end(self) -> None:
+        """Kill the host and everything it started (its group, then any orphan reparented to this process)."""
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            pass
+        me = os.getpid()
+        for _ in range(50):  # orphans reparent to this subreaper as their parents die; a few rounds catch all
+            strays = _children_of(me) - self.before - {self.proc.pid}
+            if not strays:
+                break
+            for pid in strays:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            for pid in strays:
+                try:
+                    os.waitpid(pid, 0)
+                except ChildProcessError:
+                    pass
+            time.sleep(0.01)
+        shutil.rmtree(self.scratch, ignore_errors=True)
+
+
+def _child_limits(limit: int | None) -> None:
+    """In the child before exec: die with the parent; cap the address space."""
+    import resource
+
+    if sys.platform.startswith("linux"):
+        _libc().prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if limit:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))

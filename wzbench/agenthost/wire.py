@@ -1,0 +1,259 @@
+"""The agent host's wire format: length-prefixed JSON frames on a Unix socket, arrays in a shared-memory arena.
+
+A frame is a 4-byte little-endian length and that many bytes of UTF-8 JSON. Arrays travel beside it: the
+sender writes each into a ``memfd`` arena both processes map (:class:`Arena`) and the JSON names it as
+``{"$nd": [offset, dtype, shape]}``. Only plain data crosses: JSON values, arrays of an allowed dtype (never
+``object``), and the tagged forms below. Nothing is ever unpickled or executed.
+
+Judge -> host values (:func:`encode_value`, :func:`decode_value`): numbers, strings, lists, mappings
+(``{"$map": {...}}``, read-only on arrival), arrays, and the ground-truth snapshot (``{"$gt": ...}``, rebuilt
+as :class:`wzbench.privileged.GroundTruth` around the layout the host was given at set-up). Host -> judge
+replies are small JSON objects only (:data:`MAX_REPLY`), checked field by field by the judge.
+"""
+from __future__ import annotations
+
+import json
+import math
+import mmap
+import os
+import socket
+import struct
+import time
+from types import MappingProxyType
+
+import numpy as np
+
+from wzbench.privileged import EgoView, GroundTruth, VehicleView
+from wzbench.tables import DeviceArrays
+
+HEADER = struct.Struct("<I")
+MAX_REPLY = 1 << 20  # bytes of JSON the judge accepts from a host in one frame
+MAX_REQUEST = 64 << 20  # bytes of JSON a host accepts from the judge (a layout travels in the arena)
+ALIGN = 64
+_DTYPES = set("?bBhHiIlLqQefdg")  # bool, integers, floats: what a sensor or a table holds (plus '<U' strings)
+TABLE_FIELDS = tuple(DeviceArrays.__dataclass_fields__)
+
+
+class WireError(Exception):
+    """The peer broke the protocol (bad frame, bad JSON, a value outside the format) or went away."""
+
+
+class PeerTimeout(WireError):
+    """No reply before the deadline."""
+
+
+# --------------------------------------------------------------------------------------------------- frames
+def send_frame(sock: socket.socket, doc: dict, allow_nan: bool = True) -> None:
+    body = json.dumps(doc, separators=(",", ":"), allow_nan=allow_nan).encode()
+    sock.sendall(HEADER.pack(len(body)) + body)
+
+
+def _recv_exact(sock: socket.socket, n: int, deadline: float | None) -> bytes:
+    buf = bytearray(n)
+    view = memoryview(buf)
+    got = 0
+    while got < n:
+        if deadline is not None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise PeerTimeout("no reply in time")
+            sock.settimeout(left)
+        try:
+            k = sock.recv_into(view[got:], n - got)
+        except socket.timeout:
+            raise PeerTimeout("no reply in time") from None
+        except OSError as exc:
+            raise WireError(f"connection lost ({exc.strerror or exc})") from None
+        if k == 0:
+            raise WireError("connection closed")
+        got += k
+    return bytes(buf)
+
+
+def recv_frame(sock: socket.socket, limit: int, deadline: float | None = None) -> dict:
+    """One JSON object from `sock` (WireError when it is not one, is larger than `limit`, or the peer left)."""
+    (n,) = HEADER.unpack(_recv_exact(sock, HEADER.size, deadline))
+    if n > limit:
+        raise WireError(f"a message of {n} bytes (at most {limit})")
+    try:
+        doc = json.loads(_recv_exact(sock, n, deadline))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise WireError(f"not a JSON message ({exc})") from None
+    if not isinstance(doc, dict):
+        raise WireError("a message must be a JSON object")
+    return doc
+
+
+# ---------------------------------------------------------------------------------------------------- arena
+class Arena:
+    """A shared-memory region (memfd) for the arrays of one message: the judge writes, the host reads.
+
+    The judge grows it when a message needs more room and says the new size in the frame (`"arena"`); the
+    host maps it again before reading."""
+
+    def __init__(self, fd: int | None = None, size: int = 1 << 20):
+        self.fd = os.memfd_create("wzbench-agent-arena", 0) if fd is None else fd
+        self.size = 0
+        self.map: mmap.mmap | None = None
+        self.used = 0
+        if fd is None:
+            self._resize(size)
+
+    def _resize(self, size: int) -> None:
+        if self.map is not None:
+            self.map.close()
+        if size > os.fstat(self.fd).st_size:
+            os.ftruncate(self.fd, size)
+        self.map = mmap.mmap(self.fd, size)
+        self.size = size
+
+    def ensure(self, size: int) -> None:
+        """Host side: map at least `size` bytes (the judge grew the region)."""
+        if size > self.size:
+            if size > os.fstat(self.fd).st_size:
+                raise WireError(f"arena of {size} bytes announced, the region holds fewer")
+            self._resize(size)
+
+    def begin(self, needed: int) -> None:
+        """Judge side: room for `needed` bytes of arrays in the next message (grows by doubling)."""
+        if needed > self.size:
+            size = self.size
+            while size < needed:
+                size *= 2
+            self._resize(size)
+        self.used = 0
+
+    def put(self, array: np.ndarray) -> list:
+        a = np.ascontiguousarray(array)
+        off = self.used
+        n = a.nbytes
+        if n:
+            np.frombuffer(self.map, np.uint8, n, off)[:] = a.reshape(-1).view(np.uint8)
+        self.used = off + (n + ALIGN - 1) // ALIGN * ALIGN
+        return [off, a.dtype.str, list(a.shape)]
+
+    def get(self, ref) -> np.ndarray:
+        """A fresh, read-only copy of the array `ref` names (never a view of the shared region)."""
+        try:
+            off, dtype_text, shape = ref
+            dtype = np.dtype(dtype_text)
+            shape = tuple(int(k) for k in shape)
+        except (TypeError, ValueError) as exc:
+            raise WireError(f"bad array reference {ref!r} ({exc})") from None
+        if not (dtype.char in _DTYPES or dtype.kind == "U") or dtype.hasobject:
+            raise WireError(f"array dtype {dtype_text!r} is not allowed")
+        count = math.prod(shape)
+        if not (isinstance(off, int) and 0 <= off and off + count * dtype.itemsize <= self.size):
+            raise WireError(f"array reference {ref!r} lies outside the arena")
+        out = np.frombuffer(self.map, dtype, count, off).reshape(shape).copy()
+        out.flags.writeable = False
+        return out
+
+    def close(self) -> None:
+        if self.map is not None:
+            self.map.close()
+            self.map = None
+        try:
+            os.close(self.fd)
+        except OSError:
+            pass
+
+
+def nbytes_of(value) -> int:
+    """Arena bytes `value` needs (each array padded to ALIGN)."""
+    if isinstance(value, np.ndarray):
+        return 0 if value.dtype.hasobject else (value.nbytes + ALIGN - 1) // ALIGN * ALIGN
+    if isinstance(value, GroundTruth):
+        return sum(nbytes_of(getattr(t, f)) for t in (value.devices, value.props) for f in TABLE_FIELDS)
+    if isinstance(value, (dict, MappingProxyType)):
+        return sum(nbytes_of(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return sum(nbytes_of(v) for v in value)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- judge -> host values
+def encode_value(value, arena: Arena):
+    """`value` (an observation's data, a route plan's arrays) as JSON with its arrays in `arena`."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.hasobject:  # an object array of strings (a table's names) travels as a JSON list
+            items = value.reshape(-1).tolist()
+            if not all(v is None or isinstance(v, (str, int, float)) for v in items):
+                raise TypeError("an object array with non-plain items cannot be sent to an agent host")
+            return {"$obj": [items, list(value.shape)]}
+        return {"$nd": arena.put(value)}
+    if isinstance(value, GroundTruth):
+        return {"$gt": encode_ground_truth(value, arena)}
+    if isinstance(value, (dict, MappingProxyType)):
+        return {"$map": {str(k): encode_value(v, arena) for k, v in value.items()}}
+    if isinstance(value, (list, tuple)):
+        return [encode_value(v, arena) for v in value]
+    if isinstance(value, np.generic):  # kept as its numpy type: NumPy promotes np.float64 and float differently
+        return {"$np": [value.dtype.str, value.item()]}
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    raise TypeError(f"cannot send a {type(value).__name__} to an agent host")
+
+
+def encode_ground_truth(gt: GroundTruth, arena: Arena) -> dict:
+    tables = {name: {f: encode_value(getattr(getattr(gt, name), f), arena) for f in TABLE_FIELDS}
+              for name in ("devices", "props")}
+    return {"ego": encode_value(tuple(gt.ego), arena), "traffic": encode_value([tuple(v) for v in gt.traffic], arena),
+            "time": encode_value(gt.time, arena), **tables}
+
+
+def decode_value(doc, arena: Arena, layout=None):
+    """The value `doc` encodes, as the agent sees it: arrays read-only, mappings read-only, snapshots rebuilt."""
+    if isinstance(doc, list):
+        return [decode_value(v, arena, layout) for v in doc]
+    if isinstance(doc, dict):
+        if "$nd" in doc:
+            return arena.get(doc["$nd"])
+        if "$obj" in doc:
+            items, shape = doc["$obj"]
+            if not all(v is None or isinstance(v, (str, int, float)) for v in items):
+                raise WireError("an object array may hold only strings and numbers")
+            out = np.empty(len(items), dtype=object)
+            out[:] = items
+            out = out.reshape([int(k) for k in shape])
+            out.flags.writeable = False
+            return out
+        if "$map" in doc:
+            return MappingProxyType({k: decode_value(v, arena, layout) for k, v in doc["$map"].items()})
+        if "$gt" in doc:
+            return decode_ground_truth(doc["$gt"], arena, layout)
+        if "$np" in doc:
+            dtype_text, item = doc["$np"]
+            dtype = np.dtype(dtype_text)
+            if dtype.char not in _DTYPES:
+                raise WireError(f"scalar dtype {dtype_text!r} is not allowed")
+            return dtype.type(item)
+        raise WireError(f"unknown tagged value {sorted(doc)[:3]}")
+    return doc
+
+
+def decode_ground_truth(doc: dict, arena: Arena, layout) -> GroundTruth:
+    new = tuple.__new__
+    ego = new(EgoView, tuple(decode_value(doc["ego"], arena)))
+    traffic = tuple(new(VehicleView, tuple(v)) for v in decode_value(doc["traffic"], arena))
+    tables = [DeviceArrays(**{f: decode_value(doc[name][f], arena) for f in TABLE_FIELDS})
+              for name in ("devices", "props")]
+    return new(GroundTruth, (layout, ego, traffic, tables[0], tables[1], decode_value(doc["time"], arena)))
+
+
+def plain_json(value, limit: int):
+    """Host side: `value` (an overlay, provenance) as JSON-ready data within `limit` bytes (numpy arrays and
+    scalars become lists and numbers); ValueError when it cannot be or is too large."""
+    def default(o):
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, tuple):
+            return list(o)
+        raise TypeError(f"{type(o).__name__} is not JSON data")
+
+    text = json.dumps(value, default=default, allow_nan=False, separators=(",", ":"))
+    if len(text) > limit:
+        raise ValueError(f"larger than {limit} bytes as JSON ({len(text)})")
+    return json.loads(text)
