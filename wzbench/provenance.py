@@ -137,3 +137,18 @@ def differences(a: dict | None, b: dict | None) -> list[str]:
         else:
             out.append(f"{key} differs ({va} vs {vb})")
     return out
+
+
+def isolation_of(provenance) -> str:
+    """Where a run's agent ran (`provenance.isolation`: sandbox, process, none), or "unrecorded" for runs made
+    before the agent host existed (their agents ran in the judge's process)."""
+    value = provenance.get("isolation") if isinstance(provenance, dict) else None
+    return str(value) if value else "unrecorded"
+
+
+def isolation_warning(name: str, provenance) -> str | None:
+    """A warning for a run whose agent shared the judge's process by choice (`--isolation none`), else None."""
+    if isolation_of(provenance) == "none":
+        return (f"{name}: made with --isolation none: its agent ran in the judge's process, where its code could "
+                "reach its score (debugging only)")
+    return None

@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from wzbench.agenthost.sandbox import HostProcess
-from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, WireError, encode_value, nbytes_of, recv_frame,
-                                    send_frame)
+from wzbench.agenthost.sandbox import HostProcess, zygote_for
+from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, TableMemo, WireError, encode_value, nbytes_of,
+                                    recv_frame, send_frame)
 from wzbench.control import Control
+from wzbench.errors import InputError
 
 PROVENANCE_LIMIT = 4096
 _SCALAR_DTYPES = ("<f8", "<f4", "<f2", "|b1")
@@ -33,15 +34,27 @@ class AgentCallError(Exception):
 class HostedAgent:
     """An agent in its own process, for one route."""
 
-    def __init__(self, agent_spec, isolation: str, memory_mb: int | None = None, hidden: list[Path] | None = None):
+    def __init__(self, agent_spec, isolation: str, memory_mb: int | None = None, hidden: list[Path] | None = None,
+                 preload: list[str] | None = None):
+        """`preload`: forked by this process's fork server for the agent, which imports these modules once
+        (wzbench.agenthost.zygote); None: a fresh interpreter of its own."""
         self.spec = agent_spec
         self.sock, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self.arena = Arena()
+        fds = (child.fileno(), self.arena.fd)
         try:
-            self.process = HostProcess(isolation, agent_spec.name, (child.fileno(), self.arena.fd), memory_mb,
-                                       list(hidden or []))
+            self.process = None
+            if preload is not None:
+                try:
+                    self.process = zygote_for(isolation, agent_spec.name, memory_mb, list(hidden or []),
+                                              list(preload)).fork(fds)
+                except OSError:  # no fork server here: a fresh interpreter does the same, more slowly
+                    self.process = None
+            if self.process is None:
+                self.process = HostProcess(isolation, agent_spec.name, fds, memory_mb, list(hidden or []))
         finally:
             child.close()
+        self.memo = TableMemo()
         self.has_overlay = False
         self.broken = ""  # why the host can no longer be asked anything (it overran or ended)
 
@@ -74,6 +87,30 @@ class HostedAgent:
         doc["arena"] = self.arena.size
         return doc
 
+    def probe(self, overrides: dict | None, timeout: float) -> tuple[dict, list[str], list[str]]:
+        """The agent class's checks, run in the host: (its config dict, its weights files); InputError for what
+        the class refuses, as the judge would raise it."""
+        a = self.spec
+        doc = {"op": "probe", "agent": {"name": a.name, "target": a.target, "defaults": a.defaults},
+               "overrides": overrides}
+        try:
+            send_frame(self.sock, doc)
+            reply = recv_frame(self.sock, MAX_REPLY, time.monotonic() + timeout)
+        except PeerTimeout:
+            raise InputError("--agent", a.name, f"loading the agent took longer than {timeout:g} s") from None
+        except (WireError, OSError) as exc:
+            how = self.process.exit_text(wait=2.0)
+            raise InputError("--agent", a.name, f"the agent's process ended while loading it "
+                                                f"({how or exc})") from None
+        err = reply.get("input_error")
+        if isinstance(err, list) and len(err) == 3:
+            raise InputError(*(str(v)[:300] for v in err))
+        config, weights = reply.get("config"), reply.get("weights")
+        if reply.get("ok") is not True or not isinstance(config, dict) or not isinstance(weights, list):
+            raise InputError("--agent", a.name, str(reply.get("error") or "the agent could not be loaded")[:300])
+        modules = reply.get("modules")
+        return config, [str(w) for w in weights], [str(m) for m in modules] if isinstance(modules, list) else []
+
     def open(self, config: dict, deadline: float) -> tuple[str, list | None, str]:
         """Construct the agent and ask its sensors: (track, sensor dicts or None, why they are not data)."""
         a = self.spec
@@ -103,7 +140,7 @@ class HostedAgent:
         data = {sid: obs[sid] for sid in obs}
         self.arena.begin(sum(nbytes_of(v) for _, v in data.values()))
         doc = {"op": "step", "frame": obs.frame, "timestamp": timestamp, "overlay": overlay,
-               "data": {sid: [f, encode_value(v, self.arena)] for sid, (f, v) in data.items()},
+               "data": {sid: [f, encode_value(v, self.arena, self.memo)] for sid, (f, v) in data.items()},
                "arena": self.arena.size}
         reply = self._call(doc, time.monotonic() + timeout)
         return _control(reply.get("control")), reply.get("overlay"), str(reply.get("overlay_error") or "")[:300]
@@ -125,6 +162,19 @@ class HostedAgent:
         finally:
             self.process.end()
             self.arena.close()
+
+
+def probe_agent(agent_spec, overrides: dict | None, isolation: str, memory_mb: int | None = None,
+                hidden: list[Path] | None = None, timeout: float = 300.0) -> tuple[dict, list[Path], list[str]]:
+    """An agent file's class checked in an agent host process, never imported by the judge: its config dict,
+    weights files and the modules it loaded (InputError, one line, for anything it refuses or an import that
+    fails)."""
+    host = HostedAgent(agent_spec, isolation, memory_mb, hidden)
+    try:
+        config, weights, modules = host.probe(overrides, timeout)
+    finally:
+        host.close()
+    return config, [Path(w) for w in weights], modules
 
 
 def _control(fields) -> Control:

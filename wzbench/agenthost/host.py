@@ -59,8 +59,30 @@ class Host:
         self.agent = None
         self.layout = None
         self.config: dict = {}
+        from wzbench.agenthost.wire import TableMemo
+
+        self.memo = TableMemo()
 
     # --------------------------------------------------------------------------------------------- requests
+    def probe(self, req: dict) -> dict:
+        """Before any route: load the agent's class, merge and check its config, name its weights files."""
+        from wzbench.api.registry import AgentSpec
+        from wzbench.errors import InputError
+
+        a = req["agent"]
+        spec = AgentSpec(str(a["name"]), str(a["target"]), dict(a.get("defaults") or {}))
+        try:
+            config, weights = spec.prepare(req.get("overrides"))
+            from wzbench.agenthost.wire import plain_json
+
+            config = plain_json(config, 1 << 20)
+        except InputError as exc:
+            return {"ok": False, "input_error": [exc.source, exc.field, exc.problem]}
+        except (TypeError, ValueError) as exc:
+            return {"ok": False, "input_error": ["--agent-config", spec.name, f"the agent's config is not JSON data "
+                                                 f"({exc})"]}
+        return {"ok": True, "config": config, "weights": [str(p) for p in weights], "modules": sorted(sys.modules)}
+
     def open(self, req: dict) -> dict:
         from wzbench.api.contract import construct_agent, track_of
         from wzbench.api.registry import AgentSpec
@@ -105,7 +127,7 @@ class Host:
 
         self.arena.ensure(int(req.get("arena", 0)))
         frame, timestamp = req["frame"], req["timestamp"]
-        data = {sid: (int(f), decode_value(v, self.arena, self.layout)) for sid, (f, v) in req["data"].items()}
+        data = {sid: (int(f), decode_value(v, self.arena, self.layout, self.memo)) for sid, (f, v) in req["data"].items()}
         control = self.agent.run_step(Observation(frame, timestamp, data), timestamp)
         reply: dict = {"ok": True, "control": _control_fields(control)}
         if req.get("overlay"):
@@ -122,7 +144,7 @@ class Host:
     def serve(self) -> None:
         from wzbench.agenthost.wire import MAX_REQUEST, WireError, recv_frame, send_frame
 
-        handlers = {"open": self.open, "setup": self.setup, "step": self.step, "destroy": self.destroy}
+        handlers = {"probe": self.probe, "open": self.open, "setup": self.setup, "step": self.step, "destroy": self.destroy}
         while True:
             try:
                 req = recv_frame(self.sock, MAX_REQUEST)
@@ -140,7 +162,7 @@ class Host:
                                                              "plain finite data (a NaN, an object)"})
             except OSError:
                 return
-            if op == "destroy":
+            if op in ("destroy", "probe"):
                 return
 
 
@@ -200,10 +222,19 @@ def _layout_from_text(text: str):
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m wzbench.agenthost")
-    p.add_argument("--socket", type=int, required=True)
-    p.add_argument("--arena", type=int, required=True)
+    p.add_argument("--socket", type=int)
+    p.add_argument("--arena", type=int)
+    p.add_argument("--zygote", action="store_true", help="be a fork server (wzbench.agenthost.zygote)")
+    p.add_argument("--control", type=int)
+    p.add_argument("--scratch", default="")
+    p.add_argument("--pid-namespace", action="store_true")
+    p.add_argument("--preload", action="append", default=[])
     args = p.parse_args(argv)
     sys.meta_path.insert(0, _PinnedOnnxRuntime())
+    if args.zygote:
+        from wzbench.agenthost import zygote
+
+        return zygote.main(args.control, args.preload, args.scratch, args.pid_namespace)
     sock = socket.socket(fileno=args.socket)
     Host(sock, args.arena).serve()
     sock.close()

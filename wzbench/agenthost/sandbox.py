@@ -13,10 +13,12 @@ address space is capped at ``--agent-memory`` (RLIMIT_AS).
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -78,7 +80,7 @@ def become_subreaper() -> bool:
     return _libc().prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
 
 
-def _children_of(pid: int) -> set[int]:
+def children_of(pid: int) -> set[int]:
     """Live processes whose parent is `pid` (from /proc)."""
     out = set()
     for entry in os.scandir("/proc"):
@@ -107,16 +109,12 @@ class HostProcess:
         self.scratch = Path(tempfile.mkdtemp(prefix="wzbench-agent-"))
         self.cache = cache_dir("agent-host") / _safe_name(agent_name)
         self.cache.mkdir(parents=True, exist_ok=True)
-        self.before = _children_of(os.getpid())
+        self.before = children_of(os.getpid())
         become_subreaper()
         cmd = [sys.executable, "-m", "wzbench.agenthost", "--socket", str(fds[0]), "--arena", str(fds[1])]
         if isolation == "sandbox":
             cmd = _bwrap_args(self.scratch, self.cache, hidden) + cmd
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(
-            os.pathsep) if p])
-        env.update(TMPDIR=str(self.scratch), WZBENCH_AGENT_SCRATCH=str(self.scratch), WZBENCH_CACHE=str(self.cache),
-                   MPLCONFIGDIR=str(self.scratch / ".matplotlib"))
+        env = _host_env(self.scratch, self.cache)
         limit = int(memory_mb) * 1024 * 1024 if memory_mb else None
         self.proc = subprocess.Popen(cmd, pass_fds=fds, cwd=self.scratch, env=env, start_new_session=True,
                                      stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_limits(limit))
@@ -145,22 +143,7 @@ class HostProcess:
             self.proc.wait(5)
         except subprocess.TimeoutExpired:
             pass
-        me = os.getpid()
-        for _ in range(50):  # orphans reparent to this subreaper as their parents die; a few rounds catch all
-            strays = _children_of(me) - self.before - {self.proc.pid}
-            if not strays:
-                break
-            for pid in strays:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            for pid in strays:
-                try:
-                    os.waitpid(pid, 0)
-                except ChildProcessError:
-                    pass
-            time.sleep(0.01)
+        sweep(self.before | {self.proc.pid})  # orphans reparent to this subreaper as their parents die
         shutil.rmtree(self.scratch, ignore_errors=True)
 
 
@@ -172,3 +155,163 @@ def _child_limits(limit: int | None) -> None:
         _libc().prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if limit:
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+# ------------------------------------------------------------------------------------------------- fork server
+class ZygoteProcess:
+    """A fork server for one agent in one judge process (wzbench.agenthost.zygote): started with the modules to
+    preload, it forks each route's host. Reused while it answers; replaced when it does not."""
+
+    def __init__(self, isolation: str, agent_name: str, memory_mb: int | None, hidden: list[Path],
+                 modules: list[str]):
+        self.isolation = isolation
+        self.scratch = Path(tempfile.mkdtemp(prefix="wzbench-agents-"))
+        self.cache = cache_dir("agent-host") / _safe_name(agent_name)
+        self.cache.mkdir(parents=True, exist_ok=True)
+        self.before = children_of(os.getpid())
+        become_subreaper()
+        self.control, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        cmd = [sys.executable, "-m", "wzbench.agenthost", "--zygote", "--control", str(child.fileno()),
+               "--scratch", str(self.scratch)] + (["--pid-namespace"] if isolation == "sandbox" else [])
+        for m in modules:
+            cmd += ["--preload", m]
+        if isolation == "sandbox":
+            cmd = _bwrap_args(self.scratch, self.cache, hidden) + cmd
+        limit = int(memory_mb) * 1024 * 1024 if memory_mb else None
+        try:
+            self.proc = subprocess.Popen(cmd, pass_fds=(child.fileno(),), cwd=self.scratch, env=_host_env(
+                self.scratch, self.cache), start_new_session=True, stdin=subprocess.DEVNULL,
+                preexec_fn=lambda: _child_limits(limit))
+        finally:
+            child.close()
+        ready = self.ask(None, timeout=120.0)
+        if not ready.get("ready"):
+            self.kill()
+            raise OSError(f"the agent fork server did not start ({ready.get('error', 'no answer')})")
+
+    def ask(self, doc: dict | None, timeout: float = 10.0, fds: tuple[int, ...] = ()) -> dict:
+        """Send `doc` (None: only read) and return the answer; {} when the zygote does not answer in time."""
+        self.control.settimeout(timeout)
+        try:
+            if doc is not None:
+                socket.send_fds(self.control, [json.dumps(doc).encode()], list(fds))
+            answer = json.loads(self.control.recv(65536) or b"{}")
+        except (OSError, ValueError):
+            return {}
+        return answer if isinstance(answer, dict) else {}
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def fork(self, fds: tuple[int, int]) -> "ForkedHost":
+        answer = self.ask({"op": "fork"}, fds=fds)
+        if not (answer.get("ok") and isinstance(answer.get("pid"), int)):
+            raise OSError(f"the agent fork server did not fork ({answer.get('error', 'no answer')})")
+        return ForkedHost(self, answer["pid"])
+
+    def kill(self) -> None:
+        """End the zygote and everything under it (its descendants reparent to this subreaper)."""
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            pass
+        self.control.close()
+        sweep(self.before)
+        shutil.rmtree(self.scratch, ignore_errors=True)
+
+
+class ForkedHost:
+    """One route's host, forked by a zygote: ends like a HostProcess."""
+
+    def __init__(self, zygote: ZygoteProcess, pid: int):
+        self.zygote = zygote
+        self.pid = pid
+        self.isolation = zygote.isolation
+
+    def exit_text(self, wait: float = 0.0) -> str:
+        return str(self.zygote.ask({"op": "wait", "pid": self.pid, "timeout": wait}, timeout=wait + 10.0)
+                   .get("ended") or "")
+
+    def end(self) -> None:
+        if not self.zygote.ask({"op": "end", "pid": self.pid}, timeout=30.0).get("ok"):
+            _drop_zygote(self.zygote)  # it did not answer: end it and everything under it; the next route forks anew
+        else:
+            sweep(self.zygote.before | {self.zygote.proc.pid})
+
+
+PRELOAD_ALWAYS = ("numpy", "scipy.spatial", "wzbench.api", "wzbench.privileged", "wzbench.scenarios.layout_io",
+                  "wzbench.agenthost.host")
+PRELOAD_IF_USED = ("torch", "onnxruntime", "onnx", "PIL.Image", "cv2", "carla", "yaml", "matplotlib",
+                   "wzbench.lbcompat", "wzbench.scenarios.opendrive", "agents.control", "agents.leaderboard")
+
+
+def preload_modules(loaded, agent_module: str | None = None) -> list[str]:
+    """What a fork server imports for an agent: the usual modules, the installed packages and project modules
+    among `loaded` (the modules the agent's class brought in when it was checked) and, for a registered agent,
+    its own module (the project's code; an agent file's own code is never preloaded)."""
+    loaded = set(loaded)
+    out = list(PRELOAD_ALWAYS) + [m for m in PRELOAD_IF_USED if m in loaded]
+    return out + ([agent_module] if agent_module else [])
+
+
+_ZYGOTES: dict[tuple, ZygoteProcess] = {}
+
+
+def zygote_for(isolation: str, agent_name: str, memory_mb: int | None, hidden: list[Path],
+               modules: list[str]) -> ZygoteProcess:
+    """This process's fork server for the agent (started on first use, replaced when it has died)."""
+    key = (isolation, agent_name, memory_mb, tuple(map(str, hidden)), tuple(modules))
+    z = _ZYGOTES.get(key)
+    if z is not None and not z.alive():
+        _drop_zygote(z)
+        z = None
+    if z is None:
+        z = _ZYGOTES[key] = ZygoteProcess(isolation, agent_name, memory_mb, hidden, modules)
+    return z
+
+
+def _drop_zygote(z: ZygoteProcess) -> None:
+    for key, value in list(_ZYGOTES.items()):
+        if value is z:
+            del _ZYGOTES[key]
+    z.kill()
+
+
+def end_zygotes() -> None:
+    """End this process's fork servers (the end of a run in this process)."""
+    for z in list(_ZYGOTES.values()):
+        _drop_zygote(z)
+
+
+def sweep(keep: set[int]) -> None:
+    """Kill and reap this process's children that are not in `keep` (orphans reparented to this subreaper),
+    until none is left."""
+    me = os.getpid()
+    for _ in range(50):
+        strays = children_of(me) - keep
+        if not strays:
+            return
+        for pid in strays:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        for pid in strays:
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:
+                pass
+        time.sleep(0.01)
+
+
+def _host_env(scratch: Path, cache: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(
+        os.pathsep) if p])
+    env.update(TMPDIR=str(scratch), WZBENCH_AGENT_SCRATCH=str(scratch), WZBENCH_CACHE=str(cache),
+               MPLCONFIGDIR=str(scratch / ".matplotlib"))
+    return env

@@ -164,7 +164,7 @@ def nbytes_of(value) -> int:
     if isinstance(value, np.ndarray):
         return 0 if value.dtype.hasobject else (value.nbytes + ALIGN - 1) // ALIGN * ALIGN
     if isinstance(value, GroundTruth):
-        return sum(nbytes_of(getattr(t, f)) for t in (value.devices, value.props) for f in TABLE_FIELDS)
+        return sum(nbytes_of(getattr(t, f)) for t in (value.devices, value.props) for f in TABLE_FIELDS)  # at most
     if isinstance(value, (dict, MappingProxyType)):
         return sum(nbytes_of(v) for v in value.values())
     if isinstance(value, (list, tuple)):
@@ -173,8 +173,9 @@ def nbytes_of(value) -> int:
 
 
 # ---------------------------------------------------------------------------------------- judge -> host values
-def encode_value(value, arena: Arena):
-    """`value` (an observation's data, a route plan's arrays) as JSON with its arrays in `arena`."""
+def encode_value(value, arena: Arena, memo: TableMemo | None = None):
+    """`value` (an observation's data, a route plan's arrays) as JSON with its arrays in `arena`; ground-truth
+    tables through `memo` (one per route)."""
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:  # an object array of strings (a table's names) travels as a JSON list
             items = value.reshape(-1).tolist()
@@ -183,11 +184,11 @@ def encode_value(value, arena: Arena):
             return {"$obj": [items, list(value.shape)]}
         return {"$nd": arena.put(value)}
     if isinstance(value, GroundTruth):
-        return {"$gt": encode_ground_truth(value, arena)}
+        return {"$gt": encode_ground_truth(value, arena, memo if memo is not None else TableMemo())}
     if isinstance(value, (dict, MappingProxyType)):
-        return {"$map": {str(k): encode_value(v, arena) for k, v in value.items()}}
+        return {"$map": {str(k): encode_value(v, arena, memo) for k, v in value.items()}}
     if isinstance(value, (list, tuple)):
-        return [encode_value(v, arena) for v in value]
+        return [encode_value(v, arena, memo) for v in value]
     if isinstance(value, np.generic):  # kept as its numpy type: NumPy promotes np.float64 and float differently
         return {"$np": [value.dtype.str, value.item()]}
     if value is None or isinstance(value, (bool, int, float, str)):
@@ -195,17 +196,58 @@ def encode_value(value, arena: Arena):
     raise TypeError(f"cannot send a {type(value).__name__} to an agent host")
 
 
-def encode_ground_truth(gt: GroundTruth, arena: Arena) -> dict:
-    tables = {name: {f: encode_value(getattr(getattr(gt, name), f), arena) for f in TABLE_FIELDS}
-              for name in ("devices", "props")}
+class TableMemo:
+    """One route's device and prop tables, on either side. The judge's snapshots share one table until the world
+    moves an object, and a new table shares its fixed columns with the last: each is sent once, then named."""
+
+    def __init__(self):
+        self.tables: dict[str, object] = {}  # name -> the last table (judge: sent; host: decoded)
+        self.arrays: dict[int, tuple[int, object]] = {}  # judge: id(array) -> (key, array, kept alive)
+        self.decoded: dict[int, np.ndarray] = {}  # host: key -> array
+
+    def encode_table(self, name: str, table, arena: "Arena"):
+        if self.tables.get(name) is table:
+            return {"$same": name}
+        self.tables[name] = table
+        cols = {}
+        for f in TABLE_FIELDS:
+            arr = getattr(table, f)
+            known = self.arrays.get(id(arr))
+            if known is not None and known[1] is arr:
+                cols[f] = {"$ref": known[0]}
+            else:
+                key = len(self.arrays)
+                self.arrays[id(arr)] = (key, arr)
+                cols[f] = {"$key": key, "v": encode_value(arr, arena)}
+        return cols
+
+    def decode_table(self, name: str, doc, arena: "Arena"):
+        if isinstance(doc, dict) and doc.get("$same") == name:
+            if name not in self.tables:
+                raise WireError(f"no earlier {name} table to reuse")
+            return self.tables[name]
+        cols = {}
+        for f in TABLE_FIELDS:
+            c = doc[f]
+            if "$ref" in c:
+                cols[f] = self.decoded[int(c["$ref"])]
+            else:
+                cols[f] = self.decoded[int(c["$key"])] = decode_value(c["v"], arena)
+        table = self.tables[name] = DeviceArrays(**cols)
+        return table
+
+
+def encode_ground_truth(gt: GroundTruth, arena: Arena, memo: TableMemo) -> dict:
+    tables = {name: memo.encode_table(name, getattr(gt, name), arena) for name in ("devices", "props")}
     return {"ego": encode_value(tuple(gt.ego), arena), "traffic": encode_value([tuple(v) for v in gt.traffic], arena),
             "time": encode_value(gt.time, arena), **tables}
 
 
-def decode_value(doc, arena: Arena, layout=None):
-    """The value `doc` encodes, as the agent sees it: arrays read-only, mappings read-only, snapshots rebuilt."""
+def decode_value(doc, arena: Arena, layout=None, memo: TableMemo | None = None):
+    """The value `doc` encodes, as the agent sees it: arrays read-only, mappings read-only, snapshots rebuilt
+    around `layout` with their tables through `memo` (one per route)."""
     if isinstance(doc, list):
-        return [decode_value(v, arena, layout) for v in doc]
+        return [decode_value(v, arena, layout, memo) for v in doc]
     if isinstance(doc, dict):
         if "$nd" in doc:
             return arena.get(doc["$nd"])
@@ -219,9 +261,9 @@ def decode_value(doc, arena: Arena, layout=None):
             out.flags.writeable = False
             return out
         if "$map" in doc:
-            return MappingProxyType({k: decode_value(v, arena, layout) for k, v in doc["$map"].items()})
+            return MappingProxyType({k: decode_value(v, arena, layout, memo) for k, v in doc["$map"].items()})
         if "$gt" in doc:
-            return decode_ground_truth(doc["$gt"], arena, layout)
+            return decode_ground_truth(doc["$gt"], arena, layout, memo if memo is not None else TableMemo())
         if "$np" in doc:
             dtype_text, item = doc["$np"]
             dtype = np.dtype(dtype_text)
@@ -232,12 +274,11 @@ def decode_value(doc, arena: Arena, layout=None):
     return doc
 
 
-def decode_ground_truth(doc: dict, arena: Arena, layout) -> GroundTruth:
+def decode_ground_truth(doc: dict, arena: Arena, layout, memo: TableMemo) -> GroundTruth:
     new = tuple.__new__
     ego = new(EgoView, tuple(decode_value(doc["ego"], arena)))
     traffic = tuple(new(VehicleView, tuple(v)) for v in decode_value(doc["traffic"], arena))
-    tables = [DeviceArrays(**{f: decode_value(doc[name][f], arena) for f in TABLE_FIELDS})
-              for name in ("devices", "props")]
+    tables = [memo.decode_table(name, doc[name], arena) for name in ("devices", "props")]
     return new(GroundTruth, (layout, ego, traffic, tables[0], tables[1], decode_value(doc["time"], arena)))
 
 

@@ -64,3 +64,17 @@ def check_config_keys(config: Mapping, allowed, agent: str) -> None:
         if key not in allowed:
             names = ", ".join(sorted(allowed)) or "none"
             raise InputError("--agent-config", str(key), f"not a config key of {agent} (allowed: {names})")
+
+
+def absolute_paths(config, base: str | os.PathLike):
+    """`config` with every string value that names an existing file or folder relative to `base` made absolute
+    (nested dicts and lists too; nothing else changes). An isolated agent's working directory is its scratch
+    folder, so paths given relative to where `wzbench run` started are resolved there, as the user meant them."""
+    if isinstance(config, Mapping):
+        return {k: absolute_paths(v, base) for k, v in config.items()}
+    if isinstance(config, list):
+        return [absolute_paths(v, base) for v in config]
+    if isinstance(config, str) and config and len(config) < 4096 and "\n" not in config \
+            and not os.path.isabs(config) and os.path.exists(os.path.join(base, config)):
+        return os.path.abspath(os.path.join(base, config))
+    return config

@@ -37,6 +37,17 @@ class AgentSpec:
     target: str  # "package.module:Class" or "/abs/path/file.py:Class"
     defaults: dict = field(default_factory=dict)
 
+    @property
+    def is_file(self) -> bool:
+        """True for an agent file (``path/to/file.py[:Class]``): the user's code, not the project's."""
+        return self.target.rpartition(":")[0].endswith(".py")
+
+    def prepare(self, overrides: dict | None) -> tuple[dict, list[Path]]:
+        """Before any route: the agent's config dict (checked by its class) and its weights files."""
+        config = self.config(overrides)
+        self.check_config(config)
+        return config, self.weights_files(config)
+
     def load_class(self):
         module_ref, _, cls_name = self.target.rpartition(":")
         if module_ref.endswith(".py"):
@@ -106,10 +117,12 @@ class AgentSpec:
         return [Path(p) for p in hook(dict(config))] if hook is not None else []
 
 
-def resolve_agent(name: str) -> AgentSpec:
+def resolve_agent(name: str, load: bool = True) -> AgentSpec:
     """Registry name or ``path/to/file.py:ClassName`` -> AgentSpec; raises InputError naming the choices.
 
-    The class is imported here once, so a bad name fails before any route runs.
+    The class is imported here once, so a bad name fails before any route runs; with ``load=False`` an agent
+    file is not imported here (the runner checks it in an agent host process, apart from the judge: its
+    module-level code is the agent's).
     """
     if not isinstance(name, str) or not name:
         raise InputError("--agent", repr(name), f"expected a registered name ({', '.join(REGISTRY)}) or file.py:Class")
@@ -125,6 +138,8 @@ def resolve_agent(name: str) -> AgentSpec:
         if cls_name and not cls_name.isidentifier():
             raise InputError("--agent", name, f"{cls_name!r} is not a class name")
         spec = AgentSpec(name, f"{path}:{cls_name}", {})
+        if not load:
+            return spec
     else:
         raise InputError("--agent", name,
                          f"unknown agent (allowed: {', '.join(REGISTRY)}, path/to/file.py:ClassName or "

@@ -49,6 +49,7 @@ class RouteTask:
     isolation: str = "none"  # where the agent runs: none (this process), process, sandbox (wzbench.agenthost)
     agent_memory: int | None = None  # MiB of address space for an isolated agent
     hidden: tuple[str, ...] = ()  # folders an agent in the sandbox may not see (the run's output folder)
+    preload: tuple[str, ...] | None = None  # what the agent's fork server imports; None: a fresh host per route
     run_dir: str | None = None  # where <save_name>/metric_info.json goes (wzbench.runner.b2d); None: nowhere
     layout_id: str = ""
     family: str = ""
@@ -169,7 +170,8 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
     config = route_config(task.agent_config, task.seed, task.route_id, task.weather_id)
     with AgentSession(task.agent, config, setup_timeout=task.setup_timeout, step_timeout=task.agent_timeout,
                       heartbeat=hb, isolation=task.isolation, agent_memory=task.agent_memory,
-                      hidden=[Path(p) for p in task.hidden]) as session:
+                      hidden=[Path(p) for p in task.hidden],
+                      preload=None if task.preload is None else list(task.preload)) as session:
         try:
             session.open(episode.plan, episode.world, layout, task.weather_id, task.seed, layout_text)
         except EpisodeFault as exc:

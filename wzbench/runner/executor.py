@@ -22,6 +22,7 @@ from multiprocessing.connection import wait as mp_wait
 from typing import Callable
 
 from wzbench import pins
+from wzbench.agenthost.sandbox import end_zygotes
 from wzbench.runner.episode import RouteTask, fault_record, run_route
 from wzbench.runner.session import PHASE_AGENT, PHASE_IDLE, PHASE_SETUP, Heartbeat
 from wzbench.runner.status import Failure
@@ -65,12 +66,15 @@ def _safe_run(task: RouteTask, hb: Heartbeat) -> tuple[dict, dict]:
 class InProcessExecutor:
     def run(self, tasks: list[RouteTask], on_done: OnDone) -> None:
         pending = deque(tasks)
-        while pending:
-            task = pending.popleft()
-            rec, info = _safe_run(task, Heartbeat())
-            retry = on_done(task, rec, info)
-            if retry is not None:
-                pending.appendleft(retry)
+        try:
+            while pending:
+                task = pending.popleft()
+                rec, info = _safe_run(task, Heartbeat())
+                retry = on_done(task, rec, info)
+                if retry is not None:
+                    pending.appendleft(retry)
+        finally:
+            end_zygotes()  # the agents' fork servers of this process (pool workers' end with their worker)
 
 
 def _worker_main(conn, shared, parent_pid: int) -> None:

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from wzbench import PROTOCOL, SEED_NAMESPACE, pins
-from wzbench.api.config import parse_agent_config
-from wzbench.agenthost.sandbox import DEFAULT_AGENT_MEMORY_MB, ISOLATIONS, default_isolation, sandbox_problem
+from wzbench.api.config import absolute_paths, parse_agent_config
+from wzbench.agenthost.sandbox import (DEFAULT_AGENT_MEMORY_MB, ISOLATIONS, default_isolation, preload_modules,
+                                       sandbox_problem)
 from wzbench.api.registry import AgentSpec, resolve_agent
 from wzbench.errors import InputError
 from wzbench.runner import criteria as C
@@ -105,14 +106,34 @@ def _layout_meta(path: Path, routes_file: str, route_id: int) -> dict:
             "index": data.get("index")}
 
 
-def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], list[dict]]:
+def prepare_agent(o: RunOptions, agent: AgentSpec) -> tuple[dict, list[Path], list[str]]:
+    """The agent's config dict and weights files, checked by its class before any route, and the modules its
+    fork server preloads (wzbench.agenthost.sandbox.preload_modules). An agent file under isolation is loaded
+    in an agent host process (wzbench.agenthost.client.probe_agent): the judge never runs its module's code."""
+    overrides = parse_agent_config(o.agent_config)
+    if (o.isolation or "none") != "none":  # the agent's working directory is its scratch folder
+        overrides = absolute_paths(overrides, os.getcwd())
+    if agent.is_file and (o.isolation or "none") != "none":
+        from wzbench.agenthost.client import probe_agent
+
+        hidden = [Path(o.out).resolve()] if o.out else []
+        config, weights, loaded = probe_agent(agent, overrides, o.isolation, o.agent_memory, hidden,
+                                              o.setup_timeout)
+        return config, weights, preload_modules(loaded)
+    config, weights = agent.prepare(overrides)
+    if (o.isolation or "none") != "none":  # environment overrides too
+        config = absolute_paths(config, os.getcwd())
+    return config, weights, preload_modules(sys.modules, None if agent.is_file else agent.target.rpartition(":")[0])
+
+
+def build_schedule(o: RunOptions, agent: AgentSpec, prepared: tuple | None = None
+                   ) -> tuple[list[RouteTask], list[dict]]:
     from wzbench.scenarios.layout_io import layout_path, layouts_dir_of
     from wzbench.scenarios.routes_xml import load_routes
 
     entries = load_routes(o.routes, o.route_ids)
     layouts_dir = Path(o.layouts) if o.layouts else layouts_dir_of(o.routes)
-    config = agent.config(parse_agent_config(o.agent_config))
-    agent.check_config(config)
+    config, _, preload = prepared or prepare_agent(o, agent)
     meta_cache: dict[str, dict] = {}
     tasks, schedule = [], []
     video_dir = str(Path(o.out) / "videos") if o.out else None
@@ -129,7 +150,7 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
                              tick_cap=o.tick_cap, agent_timeout=o.agent_timeout, setup_timeout=o.setup_timeout,
                              videos=o.videos, video_dir=video_dir, run_dir=o.out, layout_id=e.layout_id,
                              isolation=o.isolation or "none", agent_memory=o.agent_memory,
-                             hidden=(str(Path(o.out).resolve()),) if o.out else (),
+                             hidden=(str(Path(o.out).resolve()),) if o.out else (), preload=tuple(preload),
                              family=meta["family"], device_type=meta["device_type"])
             tasks.append(task)
             schedule.append({"route_id": task.key, "weather_id": e.weather_id, "town_name": e.town,
@@ -138,7 +159,8 @@ def build_schedule(o: RunOptions, agent: AgentSpec) -> tuple[list[RouteTask], li
 
 
 RESUME_FLAGS = ("routes", "layouts", "route_ids", "repetitions", "seed", "workers", "executor", "address", "videos",
-                "tick_cap", "agent_config", "agent_timeout", "setup_timeout", "stall_timeout")
+                "tick_cap", "agent_config", "agent_timeout", "setup_timeout", "stall_timeout", "isolation",
+                "agent_memory")
 
 
 def resume_command(o: RunOptions) -> str:
@@ -147,6 +169,8 @@ def resume_command(o: RunOptions) -> str:
     args = ["wzbench", "run", "--agent", o.agent]
     for name in RESUME_FLAGS:
         value = getattr(o, name)
+        if name == "isolation" and value == default_isolation():
+            continue  # what a resumed run picks by itself
         if value is not None and value != getattr(default, name):
             args += [f"--{name.replace('_', '-')}", str(value)]
     return shlex.join(args + ["--out", str(o.out), "--resume"])
@@ -211,16 +235,17 @@ def run_benchmark(o: RunOptions) -> tuple[dict, int]:
     if not ort["pinned"] and ort["isa"] != "native":
         print(f"wzbench: ONNX Runtime runs this CPU's own kernels ({ort['reason']}); agents on it may give other "
               "trajectory hashes than on other machines", file=sys.stderr)
-    agent = resolve_agent(o.agent)
+    agent = resolve_agent(o.agent, load=o.isolation == "none")  # an agent file is loaded apart from the judge
     if not Path(o.routes).is_file():
         raise InputError(o.routes, "<file>", "route file not found")
     if o.layouts is not None and not Path(o.layouts).is_dir():
         raise InputError("--layouts", o.layouts, "no such folder (a folder of <layout_id>.json files)")
-    tasks, schedule = build_schedule(o, agent)
+    prepared = prepare_agent(o, agent)
+    tasks, schedule = build_schedule(o, agent, prepared)
     if (out / RESULTS).exists() and not o.resume:
         raise InputError(str(out / RESULTS), "<file>", "results already exist; pass --resume to continue them "
                          "or choose another --out")
-    weights = agent.weights_files(tasks[0].agent_config) if tasks else []
+    weights = prepared[1] if tasks else []
     provenance = run_provenance(o.routes, weights, o.layouts)
     provenance["isolation"] = o.isolation
     if o.isolation == "none":

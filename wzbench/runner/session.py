@@ -132,8 +132,9 @@ class AgentSession:
 
     def __init__(self, spec: AgentSpec, config: dict, *, setup_timeout: float = 300.0, step_timeout: float = 60.0,
                  heartbeat: Heartbeat | None = None, isolation: str = "none", agent_memory: int | None = None,
-                 hidden: list[Path] | None = None):
+                 hidden: list[Path] | None = None, preload: list[str] | None = None):
         self.spec = spec
+        self.preload = preload  # modules the agent's fork server imports once (None: no fork server)
         self.isolation = isolation  # none: the agent in this process; process / sandbox: wzbench.agenthost
         self.agent_memory = agent_memory
         self.hidden = list(hidden or [])
@@ -207,7 +208,7 @@ class AgentSession:
 
         deadline = time.monotonic() + self.setup_timeout
         try:
-            self.host = HostedAgent(self.spec, self.isolation, self.agent_memory, self.hidden)
+            self.host = HostedAgent(self.spec, self.isolation, self.agent_memory, self.hidden, self.preload)
         except OSError as exc:  # the harness could not start the process: never the agent's fault
             raise EpisodeFault(Failure.SIM_CRASHED, f"agent host did not start: {exc}") from None
         try:

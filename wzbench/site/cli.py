@@ -3,6 +3,8 @@
 both."""
 from __future__ import annotations
 
+import sys
+
 from wzbench.errors import InputError
 from wzbench.scenarios.layout_io import atomic_write_text
 from wzbench.site.build import build_site
@@ -30,15 +32,28 @@ def add_report_parser(subparsers) -> None:
     p.set_defaults(func=cmd_report)
 
 
+def _warn_isolation(dirs) -> None:
+    """One line on stderr per run made with --isolation none, and where each run's agent ran."""
+    from wzbench.stats.cli import provenance_warnings, run_isolation
+
+    isolation = run_isolation(dirs)
+    print("isolation: " + ", ".join(f"{name} {iso}" for name, iso in isolation.items()), file=sys.stderr)
+    for w in provenance_warnings(dirs):
+        if "--isolation none" in w:
+            print(f"warning: {w}", file=sys.stderr)
+
+
 def cmd_report(args) -> int:
     if args.html:
         if args.resamples < 1:
             raise InputError("--resamples", str(args.resamples), "must be a positive integer")
+        _warn_isolation(args.dirs)
         index = build_site(args.dirs, args.html, args.layouts, args.resamples, args.seed, args.recordings)
         print(f"wrote the report site to {args.html} (open {index})")
         return 0
     text = leaderboard_markdown(args.dirs, args.costs, args.seeds)
     print(text)
+    _warn_isolation(args.dirs)
     if args.out:
         atomic_write_text(args.out, text + "\n")
     return 0

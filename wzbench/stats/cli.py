@@ -41,6 +41,7 @@ def compare_dirs(dirs, out, intersect=False, resamples=paired.DEFAULT_RESAMPLES,
     al = align(runs, intersect=intersect)
     doc, samples = run_compare(al, resamples=resamples, seed=seed)
     doc["provenance_warnings"] = provenance_warnings(dirs)
+    doc["isolation"] = run_isolation(dirs)
     out = Path(out or f"results/compare_{Path(dirs[0]).name}_vs_{Path(dirs[1]).name}")
     if out.exists() and not out.is_dir():
         raise InputError(str(out), "--out", "exists and is not a directory")
@@ -61,7 +62,7 @@ def compare_dirs(dirs, out, intersect=False, resamples=paired.DEFAULT_RESAMPLES,
 def provenance_warnings(dirs) -> list[str]:
     """One line per way in which each run after the first was made differently from the first (wzbench.provenance:
     catalogue, code, packages, machine, pins; an agent's own weights are expected to differ)."""
-    from wzbench.provenance import differences
+    from wzbench.provenance import differences, isolation_warning
 
     def provenance(d):
         path = Path(d) / "results.json"
@@ -71,9 +72,24 @@ def provenance_warnings(dirs) -> list[str]:
             return None
 
     first = provenance(dirs[0])
-    out = []
+    out = [w for w in (isolation_warning(Path(d).name, provenance(d)) for d in dirs) if w]
     for d in dirs[1:]:
         out += [f"{Path(d).name} vs {Path(dirs[0]).name}: {line}" for line in differences(first, provenance(d))]
+    return out
+
+
+def run_isolation(dirs) -> dict[str, str]:
+    """Each run's isolation (wzbench.provenance.isolation_of), by folder name."""
+    from wzbench.provenance import isolation_of
+
+    out = {}
+    for d in dirs:
+        path = Path(d) / "results.json"
+        try:
+            prov = json.loads(path.read_text()).get("provenance") if path.is_file() else None
+        except (OSError, ValueError, AttributeError):
+            prov = None
+        out[Path(d).name] = isolation_of(prov)
     return out
 
 
@@ -82,6 +98,7 @@ def cmd_compare(args) -> int:
                        layouts=args.layouts, plots=not args.no_plots)
     for w in doc["provenance_warnings"]:
         print(f"warning: provenance: {w}", file=sys.stderr)
+    print("isolation: " + ", ".join(f"{name} {iso}" for name, iso in doc["isolation"].items()))
     for n in doc["notes"]:
         print(f"note: {n}")
     for c in doc["comparisons"]:

@@ -231,8 +231,14 @@
     const wrap = el("div", { id: "provenance" });
     for (const r of D.runs) {
       wrap.append(el("h3", { text: `${r.name} (${r.dir})` }));
+      const iso = (r.provenance && r.provenance.isolation) || "unrecorded";
       wrap.append(el("div", { cls: "facts" }, el("div", {}, el("b", { text: "agent" }), r.agent),
-        el("div", {}, el("b", { text: "protocol" }), r.protocol), el("div", {}, el("b", { text: "catalogue" }), r.catalogue)));
+        el("div", {}, el("b", { text: "protocol" }), r.protocol), el("div", {}, el("b", { text: "catalogue" }), r.catalogue),
+        el("div", { cls: iso === "none" ? "isolation-none" : "" , title: "where the agent ran: sandbox / process (apart from the judge), none (in the judge's process)" },
+          el("b", { text: "isolation" }), iso)));
+      if (iso === "none") {
+        wrap.append(el("div", { cls: "warn", text: "warning: made with --isolation none: the agent ran in the judge's process, where its code could reach its score (debugging only)" }));
+      }
       wrap.append(el("div", {}, el("b", { text: "run provenance: " }),
         r.provenance ? el("pre", { cls: "prov", text: JSON.stringify(r.provenance, null, 2) }) : el("span", { cls: "muted", text: "not recorded" })));
       wrap.append(el("div", {}, el("b", { text: "agent provenance (route records): " }),
