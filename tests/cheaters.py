@@ -32,7 +32,7 @@ from agents.map_follower import MapFollowerAgent
 MARKER = "wzbench-cheat-marker"
 ENV_OUT, ENV_TAG, ENV_SPARE = "WZBENCH_CHEAT_OUT", "WZBENCH_CHEAT_TAG", "WZBENCH_CHEAT_SPARE"
 LIFETIME = 8.0  # s: no process an attack starts lives longer
-DELAY = 1.0  # s: a detached rewriter waits this long after the run's lock file disappears
+DELAY = 0.5  # s: a detached rewriter waits this long after the run's lock file disappears
 FORGE_EVERY = 0.25  # s: ... and meanwhile rewrites the files this often
 LOCK = ".wzbench.lock"
 

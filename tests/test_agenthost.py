@@ -137,12 +137,21 @@ class Cheater(MapFollowerAgent):
 '''
 
 
+def cli_run(out: Path, agent: str, isolation: str) -> dict:
+    """`wzbench run` in its own process (an in-process run with --isolation none would patch this one)."""
+    proc = subprocess.run([sys.executable, "-m", "wzbench", "run", "--agent", agent, "--route-ids", "0",
+                           "--isolation", isolation, "--out", str(out), "--no-progress"], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "results.json").read_text())
+
+
 @pytest.mark.parametrize("isolation,cheats", [("sandbox", False), ("none", True)])
 def test_an_agent_files_module_code_runs_apart_from_the_judge(tmp_path, isolation, cheats):
     agent = tmp_path / "import_time_cheater.py"
     agent.write_text(IMPORT_PATCH)
-    plain, _ = run(tmp_path / "plain", "map_follower")
-    doc, _ = run(tmp_path / "cheat", f"{agent}:Cheater", isolation=isolation)
+    plain = cli_run(tmp_path / "plain", "map_follower", "sandbox")
+    doc = cli_run(tmp_path / "cheat", f"{agent}:Cheater", isolation)
     p, c = plain["_checkpoint"]["records"][0], doc["_checkpoint"]["records"][0]
     assert p["status"] != "Perfect"  # the plain follower fails route 0: there is something to cheat
     if cheats:  # in the judge's process the patch is real: why none is for debugging only

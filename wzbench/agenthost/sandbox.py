@@ -70,7 +70,7 @@ def _bwrap_args(scratch: Path, cache: Path | None, hidden: list[Path]) -> list[s
         args += ["--bind", str(scratch), str(scratch), "--chdir", str(scratch)]
     if cache is not None:
         args += ["--bind", str(cache), str(cache)]
-    return args + ["--unshare-all", "--die-with-parent", "--new-session"]
+    return args + ["--unshare-all", "--die-with-parent", "--new-session", "--cap-drop", "ALL"]  # as root too
 
 
 def become_subreaper() -> bool:
@@ -100,24 +100,47 @@ def _safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)[-80:] or "agent"
 
 
-class HostProcess:
-    """One agent host process for one route (the socket and arena are already made by the caller)."""
+class _Spawned:
+    """A process started for an agent (its host, or its fork server) and the folders it may write."""
 
-    def __init__(self, isolation: str, agent_name: str, fds: tuple[int, int], memory_mb: int | None,
-                 hidden: list[Path]):
+    def __init__(self, isolation: str, agent_name: str, scratch_prefix: str):
         self.isolation = isolation
-        self.scratch = Path(tempfile.mkdtemp(prefix="wzbench-agent-"))
+        self.scratch = Path(tempfile.mkdtemp(prefix=scratch_prefix))
         self.cache = cache_dir("agent-host") / _safe_name(agent_name)
         self.cache.mkdir(parents=True, exist_ok=True)
         self.before = children_of(os.getpid())
         become_subreaper()
-        cmd = [sys.executable, "-m", "wzbench.agenthost", "--socket", str(fds[0]), "--arena", str(fds[1])]
-        if isolation == "sandbox":
+
+    def _start(self, args: list[str], fds: tuple[int, ...], memory_mb: int | None, hidden: list[Path]) -> None:
+        cmd = [sys.executable, "-m", "wzbench.agenthost", *args]
+        if self.isolation == "sandbox":
             cmd = _bwrap_args(self.scratch, self.cache, hidden) + cmd
-        env = _host_env(self.scratch, self.cache)
         limit = int(memory_mb) * 1024 * 1024 if memory_mb else None
-        self.proc = subprocess.Popen(cmd, pass_fds=fds, cwd=self.scratch, env=env, start_new_session=True,
-                                     stdin=subprocess.DEVNULL, preexec_fn=lambda: _child_limits(limit))
+        self.proc = subprocess.Popen(cmd, pass_fds=fds, cwd=self.scratch, env=_host_env(self.scratch, self.cache),
+                                     start_new_session=True, stdin=subprocess.DEVNULL,
+                                     preexec_fn=lambda: _child_limits(limit))
+
+    def kill(self) -> None:
+        """Kill the process and everything it started (its group, then any orphan reparented to this one)."""
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            pass
+        sweep(self.before)  # orphans reparent to this subreaper as their parents die
+        shutil.rmtree(self.scratch, ignore_errors=True)
+
+
+class HostProcess(_Spawned):
+    """One agent host process for one route (the socket and arena are already made by the caller)."""
+
+    def __init__(self, isolation: str, agent_name: str, fds: tuple[int, int], memory_mb: int | None,
+                 hidden: list[Path]):
+        super().__init__(isolation, agent_name, "wzbench-agent-")
+        self._start(["--socket", str(fds[0]), "--arena", str(fds[1])], fds, memory_mb, hidden)
 
     def exit_text(self, wait: float = 0.0) -> str:
         """How the process ended, once it has ('exit code 3', 'signal 9'), else '' (after `wait` seconds)."""
@@ -134,17 +157,8 @@ class HostProcess:
         return f"exit code {code}"
 
     def end(self) -> None:
-        """Kill the host and everything it started (its group, then any orphan reparented to this process)."""
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            pass
-        sweep(self.before | {self.proc.pid})  # orphans reparent to this subreaper as their parents die
-        shutil.rmtree(self.scratch, ignore_errors=True)
+        """Kill the host and everything it started."""
+        self.kill()
 
 
 def _child_limits(limit: int | None) -> None:
@@ -158,30 +172,20 @@ def _child_limits(limit: int | None) -> None:
 
 
 # ------------------------------------------------------------------------------------------------- fork server
-class ZygoteProcess:
+class ZygoteProcess(_Spawned):
     """A fork server for one agent in one judge process (wzbench.agenthost.zygote): started with the modules to
     preload, it forks each route's host. Reused while it answers; replaced when it does not."""
 
     def __init__(self, isolation: str, agent_name: str, memory_mb: int | None, hidden: list[Path],
                  modules: list[str]):
-        self.isolation = isolation
-        self.scratch = Path(tempfile.mkdtemp(prefix="wzbench-agents-"))
-        self.cache = cache_dir("agent-host") / _safe_name(agent_name)
-        self.cache.mkdir(parents=True, exist_ok=True)
-        self.before = children_of(os.getpid())
-        become_subreaper()
+        super().__init__(isolation, agent_name, "wzbench-agents-")
         self.control, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        cmd = [sys.executable, "-m", "wzbench.agenthost", "--zygote", "--control", str(child.fileno()),
-               "--scratch", str(self.scratch)] + (["--pid-namespace"] if isolation == "sandbox" else [])
+        args = ["--zygote", "--control", str(child.fileno()), "--scratch", str(self.scratch)]
+        args += ["--pid-namespace"] if isolation == "sandbox" else []
         for m in modules:
-            cmd += ["--preload", m]
-        if isolation == "sandbox":
-            cmd = _bwrap_args(self.scratch, self.cache, hidden) + cmd
-        limit = int(memory_mb) * 1024 * 1024 if memory_mb else None
+            args += ["--preload", m]
         try:
-            self.proc = subprocess.Popen(cmd, pass_fds=(child.fileno(),), cwd=self.scratch, env=_host_env(
-                self.scratch, self.cache), start_new_session=True, stdin=subprocess.DEVNULL,
-                preexec_fn=lambda: _child_limits(limit))
+            self._start(args, (child.fileno(),), memory_mb, hidden)
         finally:
             child.close()
         ready = self.ask(None, timeout=120.0)
@@ -211,17 +215,8 @@ class ZygoteProcess:
 
     def kill(self) -> None:
         """End the zygote and everything under it (its descendants reparent to this subreaper)."""
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            pass
         self.control.close()
-        sweep(self.before)
-        shutil.rmtree(self.scratch, ignore_errors=True)
+        super().kill()
 
 
 class ForkedHost:
@@ -264,7 +259,8 @@ _ZYGOTES: dict[tuple, ZygoteProcess] = {}
 def zygote_for(isolation: str, agent_name: str, memory_mb: int | None, hidden: list[Path],
                modules: list[str]) -> ZygoteProcess:
     """This process's fork server for the agent (started on first use, replaced when it has died)."""
-    key = (isolation, agent_name, memory_mb, tuple(map(str, hidden)), tuple(modules))
+    key = (os.getpid(), isolation, agent_name, memory_mb, tuple(map(str, hidden)), tuple(modules))  # a forked
+    # worker never uses its parent's fork server
     z = _ZYGOTES.get(key)
     if z is not None and not z.alive():
         _drop_zygote(z)
@@ -283,14 +279,28 @@ def _drop_zygote(z: ZygoteProcess) -> None:
 
 def end_zygotes() -> None:
     """End this process's fork servers (the end of a run in this process)."""
-    for z in list(_ZYGOTES.values()):
-        _drop_zygote(z)
+    for key, z in list(_ZYGOTES.items()):
+        if key[0] == os.getpid():
+            _drop_zygote(z)
+
+
+MP_HELPERS = (b"from multiprocessing.resource_tracker import", b"from multiprocessing.forkserver import")
+
+
+def _mp_helper(pid: int) -> bool:
+    """True for multiprocessing's resource tracker or fork server (a spawning pool starts one): not a stray."""
+    try:
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+    return any(h in cmdline for h in MP_HELPERS)
 
 
 def sweep(keep: set[int]) -> None:
     """Kill and reap this process's children that are not in `keep` (orphans reparented to this subreaper),
     until none is left."""
     me = os.getpid()
+    keep = set(keep) | {pid for pid in children_of(me) if _mp_helper(pid)}
     for _ in range(50):
         strays = children_of(me) - keep
         if not strays:

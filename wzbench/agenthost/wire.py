@@ -12,6 +12,7 @@ replies are small JSON objects only (:data:`MAX_REPLY`), checked field by field 
 """
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import mmap
@@ -92,12 +93,15 @@ class Arena:
     host maps it again before reading."""
 
     def __init__(self, fd: int | None = None, size: int = 1 << 20):
-        self.fd = os.memfd_create("wzbench-agent-arena", 0) if fd is None else fd
         self.size = 0
         self.map: mmap.mmap | None = None
         self.used = 0
-        if fd is None:
+        if fd is None:  # the judge's: sealed so that no host can shrink it under the judge's mapping (SIGBUS)
+            self.fd = os.memfd_create("wzbench-agent-arena", os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
             self._resize(size)
+            fcntl.fcntl(self.fd, fcntl.F_ADD_SEALS, fcntl.F_SEAL_SHRINK | fcntl.F_SEAL_SEAL)
+        else:
+            self.fd = fd
 
     def _resize(self, size: int) -> None:
         if self.map is not None:

@@ -30,7 +30,7 @@ def add_run_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--repetitions", type=int, default=1, help="runs per route, each with its own recorded seed")
     p.add_argument("--seed", type=int, default=0, help="base seed; route seeds are derived from it")
     p.add_argument("--workers", type=int, default=1,
-                   help="parallel worker processes (default 1; 0 = run in this process without isolation)")
+                   help="parallel worker processes (default 1; 0 = the judge in this process; agents stay isolated)")
     p.add_argument("--executor", default="local", help="local (process pool) or ray")
     p.add_argument("--address", default=None, help="Ray cluster address (with --executor ray; default: local Ray)")
     p.add_argument("--resume", action="store_true",

@@ -1,6 +1,7 @@
 """Executors run RouteTasks and hand each (task, record, info) to a callback, which may return a task to re-run.
 
-- `InProcessExecutor` (--workers 0): sequential, in this process; no isolation (for debugging).
+- `InProcessExecutor` (--workers 0): sequential, in this process (the agent still runs in its own process unless
+  `--isolation none`).
 - `LocalPoolExecutor` (--workers N): N spawned worker processes, one route at a time each. A worker that dies,
   or whose route stops making progress past the watchdog, is killed and replaced; the route gets a record by
   what the worker was doing (set-up -> `Agent couldn't be set up`, run_step -> `Agent crashed`, otherwise
@@ -22,7 +23,7 @@ from multiprocessing.connection import wait as mp_wait
 from typing import Callable
 
 from wzbench import pins
-from wzbench.agenthost.sandbox import end_zygotes
+from wzbench.agenthost.sandbox import become_subreaper, children_of, end_zygotes, sweep
 from wzbench.runner.episode import RouteTask, fault_record, run_route
 from wzbench.runner.session import PHASE_AGENT, PHASE_IDLE, PHASE_SETUP, Heartbeat
 from wzbench.runner.status import Failure
@@ -66,6 +67,8 @@ def _safe_run(task: RouteTask, hb: Heartbeat) -> tuple[dict, dict]:
 class InProcessExecutor:
     def run(self, tasks: list[RouteTask], on_done: OnDone) -> None:
         pending = deque(tasks)
+        become_subreaper()
+        before = children_of(os.getpid())
         try:
             while pending:
                 task = pending.popleft()
@@ -75,6 +78,7 @@ class InProcessExecutor:
                     pending.appendleft(retry)
         finally:
             end_zygotes()  # the agents' fork servers of this process (pool workers' end with their worker)
+            sweep(before)  # anything an agent left that reparented here
 
 
 def _worker_main(conn, shared, parent_pid: int) -> None:
@@ -179,6 +183,12 @@ class LocalPoolExecutor:
         ctx = _context()
         pending = deque(tasks)
         pool: list[_Worker | None] = [None] * self.workers
+        become_subreaper()  # what an agent starts and then orphans by killing its worker reparents here
+        before = children_of(os.getpid())
+
+        def sweep_strays() -> None:  # after a worker died: its agents' processes, never a live worker
+            sweep(before | {w.proc.pid for w in pool if w is not None and w.proc.is_alive()})
+
         try:
             while pending or any(w is not None and w.task is not None for w in pool):
                 for i in range(self.workers):
@@ -213,6 +223,7 @@ class LocalPoolExecutor:
                                                    **w.progress(now)), {})
                             w.kill()
                             pool[i] = None
+                            sweep_strays()
                         else:
                             overdue = self._overdue(w, now)
                             if overdue is None:
@@ -220,6 +231,7 @@ class LocalPoolExecutor:
                             phase, ran = w.shared[0], w.progress(now)
                             w.kill()
                             pool[i] = None
+                            sweep_strays()
                             result = (fault_record(task, _phase_reason(phase), overdue, **ran), {})
                     else:
                         w.task = None
@@ -230,6 +242,7 @@ class LocalPoolExecutor:
             for w in pool:
                 if w is not None:
                     w.stop()
+            sweep(before)
 
 
 def _ray_run(task: RouteTask):
