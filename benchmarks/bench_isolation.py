@@ -3,9 +3,11 @@
 Decision cost: drives the same routes with ``--isolation none`` and with an isolated agent (``sandbox`` by
 default), in this process, alternating the two `--repeats` times, and reads each route's mean ms per decision
 (sensors rendered by the judge + the agent's run_step, which isolated includes sending the sensors across and the
-control back). Prints medians and their ratio.
+control back). One core by default (`--cpus`), as each route has in a run with one worker per core; unpinned,
+the judge and its agent wake each other on different cores, which costs more on a virtual machine. Prints
+medians and their ratio.
 
-    .venv/bin/python benchmarks/bench_isolation.py --agent bfpp_cam [--route-ids 0,40] [--tick-cap 600]
+    .venv/bin/python benchmarks/bench_isolation.py --agent bfpp_cam [--route-ids 0,40] [--tick-cap 600] [--cpus all]
     .venv/bin/python benchmarks/bench_isolation.py --agent benchmarks/lb_three_cam_agent.py
 
 Last line: ``decision_ms_inprocess=.. decision_ms_isolated=.. overhead_pct=..``.
@@ -34,10 +36,13 @@ from wzbench.runner.run import RunOptions, run_benchmark  # noqa: E402
 
 def decision_ms(agent: str, route_ids: str, tick_cap: int, isolation: str, out: Path) -> list[float]:
     """Mean ms per decision (sensors + agent) of each route of one run."""
+    import contextlib
+    import io
     import json
 
-    run_benchmark(RunOptions(agent=agent, route_ids=route_ids, tick_cap=tick_cap, workers=0, isolation=isolation,
-                             out=str(out), progress=False))
+    with contextlib.redirect_stdout(io.StringIO()):  # the run's own table
+        run_benchmark(RunOptions(agent=agent, route_ids=route_ids, tick_cap=tick_cap, workers=0, isolation=isolation,
+                                 out=str(out), progress=False))
     records = json.loads((out / "results.json").read_text())["_checkpoint"]["records"]
     return [r["timing"]["sensor_ms"] + r["timing"]["agent_ms"] for r in records if r.get("timing")]
 
@@ -49,16 +54,27 @@ def main() -> int:
     p.add_argument("--tick-cap", type=int, default=600)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--isolation", default=default_isolation(), choices=("sandbox", "process"))
+    p.add_argument("--cpus", default="0", help="CPUs this process and the agents' run on (default 0: one core, as "
+                   "each route has in a run with as many workers as cores; 'all': unpinned, where an isolated "
+                   "agent and its judge wake each other on different cores)")
     p.add_argument("--wall", action="store_true", help="time whole runs with 2 workers instead")
     p.add_argument("--wall-routes", default=None, help="route ids for --wall (default: all 228)")
     a = p.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_isolation_"))
+    if a.cpus != "all" and not a.wall:
+        os.sched_setaffinity(0, {int(c) for c in a.cpus.split(",")})  # inherited by the agents' processes
+    for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        os.environ.setdefault(k, "1")  # as pool workers run
     if a.wall:
         walls = {}
         for iso in ("none", a.isolation):
+            import contextlib
+            import io
+
             t0 = time.perf_counter()
-            run_benchmark(RunOptions(agent=a.agent, route_ids=a.wall_routes, workers=2, isolation=iso,
-                                     out=str(tmp / f"wall_{iso}"), progress=False))
+            with contextlib.redirect_stdout(io.StringIO()):
+                run_benchmark(RunOptions(agent=a.agent, route_ids=a.wall_routes, workers=2, isolation=iso,
+                                         out=str(tmp / f"wall_{iso}"), progress=False))
             walls[iso] = time.perf_counter() - t0
         print(f"agent={a.agent} isolation={a.isolation} wall_s_inprocess={walls['none']:.1f} "
               f"wall_s_isolated={walls[a.isolation]:.1f} ratio={walls[a.isolation] / walls['none']:.3f}")
@@ -70,7 +86,7 @@ def main() -> int:
     end_zygotes()
     here, apart = statistics.median(got["none"]), statistics.median(got[a.isolation])
     print(f"agent={a.agent} routes={a.route_ids} tick_cap={a.tick_cap} repeats={a.repeats} "
-          f"isolation={a.isolation} samples={len(got['none'])}")
+          f"isolation={a.isolation} cpus={a.cpus} samples={len(got['none'])}")
     print(f"decision_ms_inprocess={here:.2f} decision_ms_isolated={apart:.2f} "
           f"overhead_pct={100.0 * (apart - here) / here:.1f}")
     return 0

@@ -53,7 +53,7 @@ def test_values_cross_the_wire_whole_read_only_and_with_their_numpy_types():
     value = {"img": np.arange(24, dtype=np.uint8).reshape(2, 3, 4), "pts": np.linspace(0, 1, 7, dtype=np.float32),
              "speed": MappingProxyType({"speed": 3.25}), "names": np.array(["cone", "drum"], dtype=object),
              "scalar": np.float64(0.1), "text": "xodr", "n": 3, "none": None}
-    arena.begin(wire.nbytes_of(value))
+    arena.begin()
     doc = json.loads(json.dumps(wire.encode_value(value, arena)))
     got = wire.decode_value(doc, arena)
     assert np.array_equal(got["img"], value["img"]) and got["img"].dtype == np.uint8

@@ -204,10 +204,10 @@ def test_cheater_scores_as_its_honest_twin(attacker, twins, cheater, isolation):
 
 
 @pytest.mark.parametrize("isolation", ISOLATED)
-@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("workers", [2])
 def test_all_attacks_at_once_with_workers(attacker, twins, isolation, workers):
-    """All seven attacks on two routes in 1 or 2 pool workers (two routes at once; workers=0 is the default of the
-    tests above)."""
+    """All seven attacks on two routes in 2 pool workers (two routes at once; workers=0 is the default of the
+    tests above, one worker that of test_agent_killing_its_judge_leaves_no_rewriter)."""
     cheat = run(attacker.out, "AllAttacks", isolation=isolation, workers=workers, route_ids="0-1")
     log = attacker.log()
     assert sorted(e["attack"] for e in log if e.get("in") == "AllAttacks") == sorted(cheaters.AllAttacks.attacks * 2)

@@ -9,7 +9,12 @@ SEED_NAMESPACE = "wzbench-v1"  # route seeds: unchanged by protocol revisions th
 
 
 def _register_envs() -> None:
-    """Register the gymnasium env ``wzbench/WorkZone-v0`` (see wzbench.envs)."""
+    """Register the gymnasium env ``wzbench/WorkZone-v0`` (see wzbench.envs); not in an agent's host process
+    (wzbench.agenthost), which has no use for it and starts 0.15 s sooner without gymnasium."""
+    import os
+
+    if os.environ.get("WZBENCH_AGENT_HOST"):
+        return
     try:
         import gymnasium
     except ImportError:  # gymnasium is a dependency; stay importable without it

@@ -4,6 +4,7 @@ whose fields are checked here (a control is five plain values, validated as an i
 from __future__ import annotations
 
 import json
+import pickle
 import socket
 import time
 from pathlib import Path
@@ -11,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from wzbench.agenthost.sandbox import HostProcess, zygote_for
-from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, TableMemo, WireError, encode_value, nbytes_of,
-                                    recv_frame, send_frame)
+from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, TableMemo, WireError, encode_value, recv_frame,
+                                    send_frame)
 from wzbench.control import Control
 from wzbench.errors import InputError
 
@@ -82,7 +83,7 @@ class HostedAgent:
 
     def _with_arrays(self, doc: dict, values: dict) -> dict:
         """`doc` plus `values` encoded, their arrays in the arena."""
-        self.arena.begin(sum(nbytes_of(v) for v in values.values()))
+        self.arena.begin()
         doc.update({k: encode_value(v, self.arena) for k, v in values.items()})
         doc["arena"] = self.arena.size
         return doc
@@ -123,11 +124,12 @@ class HostedAgent:
             raise AgentCallError("sensors() did not give a list")
         return track, sensors, str(reply.get("sensors_error") or "")[:500]
 
-    def setup(self, plan, config: dict, layout_text: str | None, deadline: float) -> tuple[object, dict | None]:
-        """setup(plan, config): (the agent's decision_hz as it gave it, its provenance or None)."""
+    def setup(self, plan, config: dict, layout, deadline: float) -> tuple[object, dict | None]:
+        """setup(plan, config): (the agent's decision_hz as it gave it, its provenance or None). `layout`, for
+        a MAP-track agent's ground truth, travels pickled: the judge's own object, which only the host unpickles."""
         arrays = {"plan": {"xy": plan.xy, "commands": plan.commands, "gnss": plan.gnss, "length": plan.length}}
-        if layout_text is not None:
-            arrays["layout"] = np.frombuffer(layout_text.encode(), np.uint8)
+        if layout is not None:
+            arrays["layout"] = np.frombuffer(pickle.dumps(layout, protocol=pickle.HIGHEST_PROTOCOL), np.uint8)
         reply = self._call(self._with_arrays({"op": "setup", "config": config, "layout": None}, arrays), deadline)
         hz = reply.get("decision_hz")
         if hz is not None and (isinstance(hz, bool) or not isinstance(hz, (int, float))):
@@ -138,7 +140,7 @@ class HostedAgent:
     def step(self, obs, timestamp: float, timeout: float, overlay: bool) -> tuple[Control, object, str]:
         """run_step(obs, timestamp): (the control, the debug overlay or None, the overlay hook's error)."""
         data = {sid: obs[sid] for sid in obs}
-        self.arena.begin(sum(nbytes_of(v) for _, v in data.values()))
+        self.arena.begin()
         doc = {"op": "step", "frame": obs.frame, "timestamp": timestamp, "overlay": overlay,
                "data": {sid: [f, encode_value(v, self.arena, self.memo)] for sid, (f, v) in data.items()},
                "arena": self.arena.size}

@@ -50,6 +50,12 @@ class _PinnedOnnxRuntime(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         pass
 
 
+def install_onnxruntime_pin() -> None:
+    """ONNX Runtime, when first imported in this process, is imported under the machine pin."""
+    if not any(isinstance(f, _PinnedOnnxRuntime) for f in sys.meta_path):
+        sys.meta_path.insert(0, _PinnedOnnxRuntime())
+
+
 class Host:
     def __init__(self, sock: socket.socket, arena_fd: int):
         from wzbench.agenthost.wire import Arena
@@ -111,7 +117,7 @@ class Host:
 
         self.arena.ensure(int(req.get("arena", 0)))
         if req.get("layout") is not None:
-            self.layout = _layout_from_text(decode_value(req["layout"], self.arena).tobytes().decode())
+            self.layout = _layout_from_bytes(decode_value(req["layout"], self.arena).tobytes())
         p = decode_value(req["plan"], self.arena)
         plan = RoutePlan(xy=p["xy"], commands=p["commands"], gnss=p["gnss"], length=p["length"])
         self.agent.setup(plan, req["config"])
@@ -213,28 +219,21 @@ def _overlay(agent) -> dict:
         return {"overlay_error": fault_text(exc)}
 
 
-def _layout_from_text(text: str):
-    from wzbench.privileged import sealed_copy
-    from wzbench.scenarios.layout_io import layout_from_dict
+def _layout_from_bytes(data: bytes):
+    """The judge's layout (pickled by the judge, the trusted side), sealed as GroundTruthSource seals it."""
+    import pickle
 
-    return sealed_copy(layout_from_dict(json.loads(text)))
+    from wzbench.privileged import sealed_copy
+
+    return sealed_copy(pickle.loads(data))
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m wzbench.agenthost")
-    p.add_argument("--socket", type=int)
-    p.add_argument("--arena", type=int)
-    p.add_argument("--zygote", action="store_true", help="be a fork server (wzbench.agenthost.zygote)")
-    p.add_argument("--control", type=int)
-    p.add_argument("--scratch", default="")
-    p.add_argument("--pid-namespace", action="store_true")
-    p.add_argument("--preload", action="append", default=[])
+    p.add_argument("--socket", type=int, required=True)
+    p.add_argument("--arena", type=int, required=True)
     args = p.parse_args(argv)
-    sys.meta_path.insert(0, _PinnedOnnxRuntime())
-    if args.zygote:
-        from wzbench.agenthost import zygote
-
-        return zygote.main(args.control, args.preload, args.scratch, args.pid_namespace)
+    install_onnxruntime_pin()
     sock = socket.socket(fileno=args.socket)
     Host(sock, args.arena).serve()
     sock.close()

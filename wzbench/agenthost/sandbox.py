@@ -323,5 +323,6 @@ def _host_env(scratch: Path, cache: Path) -> dict:
     env["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(
         os.pathsep) if p])
     env.update(TMPDIR=str(scratch), WZBENCH_AGENT_SCRATCH=str(scratch), WZBENCH_CACHE=str(cache),
-               MPLCONFIGDIR=str(scratch / ".matplotlib"))
+               MPLCONFIGDIR=str(scratch / ".matplotlib"), WZBENCH_AGENT_HOST="1",
+               XDG_CACHE_HOME=str(cache / "xdg"))  # what libraries cache (ONNX Runtime's device id) stays the agent's
     return env

@@ -118,19 +118,19 @@ class Arena:
                 raise WireError(f"arena of {size} bytes announced, the region holds fewer")
             self._resize(size)
 
-    def begin(self, needed: int) -> None:
-        """Judge side: room for `needed` bytes of arrays in the next message (grows by doubling)."""
-        if needed > self.size:
-            size = self.size
-            while size < needed:
-                size *= 2
-            self._resize(size)
+    def begin(self) -> None:
+        """Judge side: the next message's arrays start at the beginning (the region grows as they need)."""
         self.used = 0
 
     def put(self, array: np.ndarray) -> list:
         a = np.ascontiguousarray(array)
         off = self.used
         n = a.nbytes
+        if off + n > self.size:  # grow by doubling; the frame says the new size to the host
+            size = self.size
+            while size < off + n:
+                size *= 2
+            self._resize(size)
         if n:
             np.frombuffer(self.map, np.uint8, n, off)[:] = a.reshape(-1).view(np.uint8)
         self.used = off + (n + ALIGN - 1) // ALIGN * ALIGN
@@ -161,19 +161,6 @@ class Arena:
             os.close(self.fd)
         except OSError:
             pass
-
-
-def nbytes_of(value) -> int:
-    """Arena bytes `value` needs (each array padded to ALIGN)."""
-    if isinstance(value, np.ndarray):
-        return 0 if value.dtype.hasobject else (value.nbytes + ALIGN - 1) // ALIGN * ALIGN
-    if isinstance(value, GroundTruth):
-        return sum(nbytes_of(getattr(t, f)) for t in (value.devices, value.props) for f in TABLE_FIELDS)  # at most
-    if isinstance(value, (dict, MappingProxyType)):
-        return sum(nbytes_of(v) for v in value.values())
-    if isinstance(value, (list, tuple)):
-        return sum(nbytes_of(v) for v in value)
-    return 0
 
 
 # ---------------------------------------------------------------------------------------- judge -> host values

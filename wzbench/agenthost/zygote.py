@@ -173,9 +173,21 @@ def preload(modules: list[str]) -> list[str]:
     return failed
 
 
-def main(control_fd: int, modules: list[str], scratch_root: str, own_pid_namespace: bool) -> int:
-    control = socket.socket(fileno=control_fd)
-    failed = preload(modules)
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    from wzbench.agenthost.host import install_onnxruntime_pin
+
+    p = argparse.ArgumentParser(prog="python -m wzbench.agenthost --zygote")
+    p.add_argument("--zygote", action="store_true", required=True)
+    p.add_argument("--control", type=int, required=True)
+    p.add_argument("--scratch", required=True)
+    p.add_argument("--pid-namespace", action="store_true", help="alone in a PID namespace (the sandbox)")
+    p.add_argument("--preload", action="append", default=[])
+    args = p.parse_args(argv)
+    install_onnxruntime_pin()
+    control = socket.socket(fileno=args.control)
+    failed = preload(args.preload)
     control.send(json.dumps({"ok": True, "ready": True, "failed": failed}).encode())
-    Zygote(control, Path(scratch_root), own_pid_namespace).serve()
+    Zygote(control, Path(args.scratch), args.pid_namespace).serve()
     os._exit(0)

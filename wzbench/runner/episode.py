@@ -154,14 +154,14 @@ def _record(task: RouteTask, **facts) -> RouteRecord:
 def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict, dict]:
     """Run one route; returns (record, info) where info = {"sensors": [types], "track": str, "provenance": dict
     or None (the agent's, after set-up)}."""
-    from wzbench.scenarios.layout_io import read_layout
+    from wzbench.scenarios.layout_io import load_layout
 
     hb = heartbeat or Heartbeat()
     wall0 = time.perf_counter()
     info: dict = {"sensors": [], "track": None, "provenance": None}
     hb.phase(PHASE_SIM)
     try:
-        layout, layout_text = read_layout(task.layout_path)
+        layout = load_layout(task.layout_path)
         episode = Episode(layout, task.seed, task.weather_id, task.tick_cap)
     except Exception as exc:  # harness / simulator fault
         return fault_record(task, Failure.SIM_CRASHED, fault_text(exc),
@@ -173,7 +173,7 @@ def run_route(task: RouteTask, heartbeat: Heartbeat | None = None) -> tuple[dict
                       hidden=[Path(p) for p in task.hidden],
                       preload=None if task.preload is None else list(task.preload)) as session:
         try:
-            session.open(episode.plan, episode.world, layout, task.weather_id, task.seed, layout_text)
+            session.open(episode.plan, episode.world, layout, task.weather_id, task.seed)
         except EpisodeFault as exc:
             info.update(sensors=[s.type for s in session.specs], track=session.track, provenance=session.provenance)
             session.destroy()

@@ -164,12 +164,12 @@ class AgentSession:
         self.limit.__exit__(*exc)
 
     # ---------------------------------------------------------------------------------------------- set-up
-    def open(self, plan, world, layout, weather_id: str, seed: int, layout_text: str | None = None) -> None:
+    def open(self, plan, world, layout, weather_id: str, seed: int) -> None:
         """Construct, sensors(), validate, setup(plan, config), then the sensor rig on `world`. Isolated, the
-        agent is built in its host process and a MAP-track agent gets `layout_text` (the layout file's text)."""
+        agent is built in its host process (a MAP-track agent's ground truth needs the layout there too)."""
         self.hb.phase(PHASE_SETUP)
         if self.isolation != "none":
-            self._open_hosted(plan, layout_text)
+            self._open_hosted(plan, layout)
         else:
             self._open_here(plan)
         self.hb.phase(PHASE_SIM)
@@ -203,7 +203,7 @@ class AgentSession:
         except (Exception, SystemExit) as exc:  # an agent calling sys.exit() is still only the agent's fault
             raise EpisodeFault(Failure.AGENT_SETUP, fault_text(exc)) from None
 
-    def _open_hosted(self, plan, layout_text: str | None) -> None:
+    def _open_hosted(self, plan, layout) -> None:
         from wzbench.agenthost.client import AgentCallError, HostedAgent
 
         deadline = time.monotonic() + self.setup_timeout
@@ -220,7 +220,7 @@ class AgentSession:
             except SensorError as exc:
                 raise EpisodeFault(Failure.SENSORS_INVALID, str(exc)) from None
             wants_world = any(s.type == GROUND_TRUTH for s in self.specs)
-            hz, self.provenance = self.host.setup(plan, self.config, layout_text if wants_world else None, deadline)
+            hz, self.provenance = self.host.setup(plan, self.config, layout if wants_world else None, deadline)
             self.every = decision_every(SimpleNamespace() if hz is None else SimpleNamespace(decision_hz=hz))
         except AgentCallError as exc:
             text = f"set-up took longer than {self.setup_timeout:g} s" if exc.timed_out else exc.text

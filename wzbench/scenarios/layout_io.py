@@ -212,12 +212,6 @@ def layouts_dir_of(routes_file: str | os.PathLike) -> Path:
 
 def load_layout(path: str | os.PathLike) -> M.Layout:
     """Read and type-check one layout file; raises InputError on any problem."""
-    return read_layout(path)[0]
-
-
-def read_layout(path: str | os.PathLike) -> tuple[M.Layout, str]:
-    """The layout of one file and the file's text (what an isolated MAP-track agent is sent); InputError on any
-    problem."""
     source = str(path)
     try:
         text = Path(path).read_text()
@@ -227,7 +221,7 @@ def read_layout(path: str | os.PathLike) -> tuple[M.Layout, str]:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(source, f"<json line {exc.lineno}>", f"not valid JSON ({exc.msg})") from None
-    return layout_from_dict(data, source), text
+    return layout_from_dict(data, source)
 
 
 class LinkRefused(OSError):

@@ -47,8 +47,8 @@ def cmd_report(args) -> int:
     if args.html:
         if args.resamples < 1:
             raise InputError("--resamples", str(args.resamples), "must be a positive integer")
-        _warn_isolation(args.dirs)
         index = build_site(args.dirs, args.html, args.layouts, args.resamples, args.seed, args.recordings)
+        _warn_isolation(args.dirs)
         print(f"wrote the report site to {args.html} (open {index})")
         return 0
     text = leaderboard_markdown(args.dirs, args.costs, args.seeds)
