@@ -120,6 +120,8 @@ def test_every_route_gets_a_fresh_agent_process_from_the_fork_server(tmp_path, i
     assert [p["routes_seen_by_module"] for p in provs] == [1, 1, 1]  # no module state crossed routes
     if isolation == "process":  # pids of the sandbox are its namespace's, where each route's may repeat
         assert len({p["pid"] for p in provs}) == 3
+        (zygote,) = {p["ppid"] for p in provs}  # one fork server forked all three
+        assert zygote != os.getpid()
     assert all(p["pid"] != os.getpid() for p in provs)
 
 
@@ -189,3 +191,23 @@ def test_compare_and_report_show_each_runs_isolation_and_warn_on_none(tmp_path):
                          capture_output=True, text=True, cwd=ROOT)
     assert rep.returncode == 0, rep.stderr
     assert "isolation: apart process, inside none" in rep.stderr and "warning: inside: made with" in rep.stderr
+
+
+def test_large_arrays_reuse_a_host_buffer_only_once_the_agent_let_go_of_it():
+    arena = wire.Arena()
+    frame = np.zeros((600, 800, 4), np.uint8)
+
+    def send(value):
+        arena.begin()
+        frame[...] = value
+        return wire.decode_value(wire.encode_value(frame, arena), arena)
+
+    kept = send(1)
+    second = send(2)
+    assert kept.base is not second.base and int(kept[0, 0, 0]) == 1  # still held: never overwritten
+    second_base = id(second.base)  # its id only: a reference would keep it out of the pool
+    del second
+    third = send(3)
+    assert id(third.base) == second_base and int(third[0, 0, 0]) == 3 and int(kept[0, 0, 0]) == 1
+    assert not third.flags.writeable
+    arena.close()

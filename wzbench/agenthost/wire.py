@@ -19,6 +19,7 @@ import mmap
 import os
 import socket
 import struct
+import sys
 import time
 from types import MappingProxyType
 
@@ -31,6 +32,8 @@ HEADER = struct.Struct("<I")
 MAX_REPLY = 1 << 20  # bytes of JSON the judge accepts from a host in one frame
 MAX_REQUEST = 64 << 20  # bytes of JSON a host accepts from the judge (a layout travels in the arena)
 ALIGN = 64
+POOL_MIN_BYTES = 256 * 1024  # arrays this large are copied into reused buffers on the host side
+POOL_PER_SHAPE = 4
 _DTYPES = set("?bBhHiIlLqQefdg")  # bool, integers, floats: what a sensor or a table holds (plus '<U' strings)
 TABLE_FIELDS = tuple(DeviceArrays.__dataclass_fields__)
 
@@ -96,6 +99,7 @@ class Arena:
         self.size = 0
         self.map: mmap.mmap | None = None
         self.used = 0
+        self.pool: dict[tuple, list[np.ndarray]] = {}  # host side: buffers of large arrays, reused when free
         if fd is None:  # the judge's: sealed so that no host can shrink it under the judge's mapping (SIGBUS)
             self.fd = os.memfd_create("wzbench-agent-arena", os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
             self._resize(size)
@@ -149,9 +153,28 @@ class Arena:
         count = math.prod(shape)
         if not (isinstance(off, int) and 0 <= off and off + count * dtype.itemsize <= self.size):
             raise WireError(f"array reference {ref!r} lies outside the arena")
-        out = np.frombuffer(self.map, dtype, count, off).reshape(shape).copy()
+        src = np.frombuffer(self.map, dtype, count, off).reshape(shape)
+        if src.nbytes < POOL_MIN_BYTES:
+            out = src.copy()
+        else:
+            out = self._pooled(dtype, shape)
+            np.copyto(out, src)
+            out = out.view()  # the agent's view keeps its buffer out of the pool for as long as it lives
         out.flags.writeable = False
         return out
+
+    def _pooled(self, dtype: np.dtype, shape: tuple) -> np.ndarray:
+        """A buffer for a large array that nothing outside the pool references any more (no view of it is
+        alive), else a new one: fresh memory costs a page fault per 4 kB, which for three 800x600 cameras is
+        most of a decision's transfer."""
+        bufs = self.pool.setdefault((dtype.str, shape), [])
+        for buf in bufs:
+            if sys.getrefcount(buf) == 3:  # the list's, this loop's and the call's own reference
+                return buf
+        buf = np.empty(shape, dtype)
+        if len(bufs) < POOL_PER_SHAPE:
+            bufs.append(buf)
+        return buf
 
     def close(self) -> None:
         if self.map is not None:

@@ -155,6 +155,8 @@ def build_schedule(o: RunOptions, agent: AgentSpec, prepared: tuple | None = Non
             tasks.append(task)
             schedule.append({"route_id": task.key, "weather_id": e.weather_id, "town_name": e.town,
                              "family": meta["family"], "device_type": meta["device_type"]})
+    if len(tasks) <= max(1, o.workers):  # one route per worker: a fresh host is quicker than a fork server
+        tasks = [dataclasses.replace(t, preload=None) for t in tasks]
     return tasks, schedule
 
 
