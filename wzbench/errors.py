@@ -18,3 +18,13 @@ class InputError(ValueError):
 
 class AgentFault(RuntimeError):
     """The agent misbehaved (raised, returned NaN or out-of-range control); scored as `Agent crashed`."""
+
+
+def fault_text(exc: BaseException, limit: int = 500) -> str:
+    """One line for an exception: type, message and the file:line it came from (`limit` characters at most)."""
+    import traceback
+    from pathlib import Path
+
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
+    return f"{type(exc).__name__}: {exc}{where}"[:limit]

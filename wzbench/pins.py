@@ -193,3 +193,10 @@ def effective() -> dict:
               and torch_cap in (None, "AVX2", "DEFAULT", "NO AVX") and (ort is None or ort["pinned"]))
     return {"env": env, "threads": threads, "numpy_dispatch": dispatch, "torch_capability": torch_cap,
             "onnxruntime": ort, "pinned": pinned}
+
+
+def single_threaded_torch() -> None:
+    """One route = one core: limit torch's intra-op threads if the agent brought torch in (torch is optional)."""
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != 1:
+        torch.set_num_threads(1)

@@ -3,7 +3,6 @@ every reply, end it. Nothing the host sends is executed or unpickled: replies ar
 whose fields are checked here (a control is five plain values, validated as an in-process agent's Control)."""
 from __future__ import annotations
 
-import json
 import pickle
 import socket
 import time
@@ -14,10 +13,10 @@ import numpy as np
 from wzbench.agenthost.sandbox import HostProcess, zygote_for
 from wzbench.agenthost.wire import (MAX_REPLY, Arena, PeerTimeout, TableMemo, WireError, encode_value, recv_frame,
                                     send_frame)
+from wzbench.api.contract import plain_provenance
 from wzbench.control import Control
 from wzbench.errors import InputError
 
-PROVENANCE_LIMIT = 4096
 _SCALAR_DTYPES = ("<f8", "<f4", "<f2", "|b1")
 
 
@@ -81,6 +80,10 @@ class HostedAgent:
             raise AgentCallError(str(reply.get("error") or "the agent host reported a failure"))
         return reply
 
+    def _agent_doc(self) -> dict:
+        a = self.spec
+        return {"name": a.name, "target": a.target, "defaults": a.defaults}
+
     def _with_arrays(self, doc: dict, values: dict) -> dict:
         """`doc` plus `values` encoded, their arrays in the arena."""
         self.arena.begin()
@@ -91,32 +94,28 @@ class HostedAgent:
     def probe(self, overrides: dict | None, timeout: float) -> tuple[dict, list[str], list[str]]:
         """The agent class's checks, run in the host: (its config dict, its weights files); InputError for what
         the class refuses, as the judge would raise it."""
-        a = self.spec
-        doc = {"op": "probe", "agent": {"name": a.name, "target": a.target, "defaults": a.defaults},
-               "overrides": overrides}
+        name = self.spec.name
         try:
-            send_frame(self.sock, doc)
-            reply = recv_frame(self.sock, MAX_REPLY, time.monotonic() + timeout)
-        except PeerTimeout:
-            raise InputError("--agent", a.name, f"loading the agent took longer than {timeout:g} s") from None
-        except (WireError, OSError) as exc:
-            how = self.process.exit_text(wait=2.0)
-            raise InputError("--agent", a.name, f"the agent's process ended while loading it "
-                                                f"({how or exc})") from None
+            reply = self._call({"op": "probe", "agent": self._agent_doc(), "overrides": overrides},
+                               time.monotonic() + timeout)
+        except AgentCallError as exc:
+            if exc.timed_out:
+                raise InputError("--agent", name, f"loading the agent took longer than {timeout:g} s") from None
+            if exc.ended:
+                raise InputError("--agent", name, f"the agent's process ended while loading it ({exc.text})") from None
+            raise InputError("--agent", name, exc.text[:300]) from None
         err = reply.get("input_error")
         if isinstance(err, list) and len(err) == 3:
             raise InputError(*(str(v)[:300] for v in err))
         config, weights = reply.get("config"), reply.get("weights")
-        if reply.get("ok") is not True or not isinstance(config, dict) or not isinstance(weights, list):
-            raise InputError("--agent", a.name, str(reply.get("error") or "the agent could not be loaded")[:300])
+        if not isinstance(config, dict) or not isinstance(weights, list):
+            raise InputError("--agent", name, "the agent could not be loaded")
         modules = reply.get("modules")
         return config, [str(w) for w in weights], [str(m) for m in modules] if isinstance(modules, list) else []
 
     def open(self, config: dict, deadline: float) -> tuple[str, list | None, str]:
         """Construct the agent and ask its sensors: (track, sensor dicts or None, why they are not data)."""
-        a = self.spec
-        reply = self._call({"op": "open", "agent": {"name": a.name, "target": a.target, "defaults": a.defaults},
-                            "config": config}, deadline)
+        reply = self._call({"op": "open", "agent": self._agent_doc(), "config": config}, deadline)
         track, sensors = reply.get("track"), reply.get("sensors")
         if not isinstance(track, str):
             raise AgentCallError("the agent's track is not a string")
@@ -135,14 +134,13 @@ class HostedAgent:
         if hz is not None and (isinstance(hz, bool) or not isinstance(hz, (int, float))):
             hz = f"not a number: {str(hz)[:80]}"
         self.has_overlay = reply.get("overlay") is True
-        return hz, _provenance(reply.get("provenance"))
+        return hz, plain_provenance(reply.get("provenance"), allow_nan=False)
 
     def step(self, obs, timestamp: float, timeout: float, overlay: bool) -> tuple[Control, object, str]:
         """run_step(obs, timestamp): (the control, the debug overlay or None, the overlay hook's error)."""
-        data = {sid: obs[sid] for sid in obs}
         self.arena.begin()
         doc = {"op": "step", "frame": obs.frame, "timestamp": timestamp, "overlay": overlay,
-               "data": {sid: [f, encode_value(v, self.arena, self.memo)] for sid, (f, v) in data.items()},
+               "data": {sid: [f, encode_value(v, self.arena, self.memo)] for sid, (f, v) in obs.items()},
                "arena": self.arena.size}
         reply = self._call(doc, time.monotonic() + timeout)
         return _control(reply.get("control")), reply.get("overlay"), str(reply.get("overlay_error") or "")[:300]
@@ -197,10 +195,3 @@ def _control(fields) -> Control:
         return Control(*values).validated()
     except Exception as exc:  # AgentFault: the agent's invalid control, in its words
         raise AgentCallError(str(exc)) from None
-
-
-def _provenance(value) -> dict | None:
-    if not isinstance(value, dict):
-        return None
-    text = json.dumps(value, sort_keys=True, allow_nan=False)
-    return json.loads(text) if len(text) <= PROVENANCE_LIMIT else None

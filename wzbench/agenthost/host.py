@@ -15,17 +15,11 @@ import json
 import os
 import socket
 import sys
-import traceback
-from pathlib import Path
+
+from wzbench.errors import fault_text
+from wzbench.pins import single_threaded_torch
 
 OVERLAY_LIMIT = 64 * 1024  # bytes of JSON for one debug overlay
-PROVENANCE_LIMIT = 4096
-
-
-def fault_text(exc: BaseException) -> str:
-    tb = traceback.extract_tb(exc.__traceback__)
-    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
-    return f"{type(exc).__name__}: {exc}{where}"[:500]
 
 
 class _PinnedOnnxRuntime(importlib.abc.MetaPathFinder, importlib.abc.Loader):
@@ -58,57 +52,48 @@ def install_onnxruntime_pin() -> None:
 
 class Host:
     def __init__(self, sock: socket.socket, arena_fd: int):
-        from wzbench.agenthost.wire import Arena
+        from wzbench.agenthost.wire import Arena, TableMemo
 
         self.sock = sock
         self.arena = Arena(fd=arena_fd)
         self.agent = None
         self.layout = None
-        self.config: dict = {}
-        from wzbench.agenthost.wire import TableMemo
-
         self.memo = TableMemo()
 
     # --------------------------------------------------------------------------------------------- requests
     def probe(self, req: dict) -> dict:
         """Before any route: load the agent's class, merge and check its config, name its weights files."""
-        from wzbench.api.registry import AgentSpec
+        from wzbench.agenthost.wire import plain_json
         from wzbench.errors import InputError
 
-        a = req["agent"]
-        spec = AgentSpec(str(a["name"]), str(a["target"]), dict(a.get("defaults") or {}))
+        spec = _agent_spec(req)
         try:
             config, weights = spec.prepare(req.get("overrides"))
-            from wzbench.agenthost.wire import plain_json
-
             config = plain_json(config, 1 << 20)
-        except InputError as exc:
-            return {"ok": False, "input_error": [exc.source, exc.field, exc.problem]}
+        except InputError as exc:  # answered, not raised: the judge raises it as its own input error
+            return {"ok": True, "input_error": [exc.source, exc.field, exc.problem]}
         except (TypeError, ValueError) as exc:
-            return {"ok": False, "input_error": ["--agent-config", spec.name, f"the agent's config is not JSON data "
-                                                 f"({exc})"]}
+            return {"ok": True, "input_error": ["--agent-config", spec.name, f"the agent's config is not JSON data "
+                                                f"({exc})"]}
         return {"ok": True, "config": config, "weights": [str(p) for p in weights], "modules": sorted(sys.modules)}
 
     def open(self, req: dict) -> dict:
         from wzbench.api.contract import construct_agent, track_of
-        from wzbench.api.registry import AgentSpec
 
-        a = req["agent"]
-        spec = AgentSpec(str(a["name"]), str(a["target"]), dict(a.get("defaults") or {}))
         try:
-            cls = spec.load_class()
+            cls = _agent_spec(req).load_class()
         except Exception as exc:  # InputError included: it loaded in the judge, so now it is the agent's fault
             return {"ok": False, "error": str(exc)[:500] if type(exc).__name__ == "InputError" else fault_text(exc)}
-        _single_threaded_torch()
+        single_threaded_torch()
         self.agent = construct_agent(cls, req["config"])
-        track = track_of(self.agent)
+        track = str(track_of(self.agent))
         raw = self.agent.sensors()
         try:
             sensors = [_spec_dict(s) for s in raw]
             json.dumps(sensors, allow_nan=False)
         except (TypeError, ValueError) as exc:
-            return {"ok": True, "track": str(track), "sensors": None, "sensors_error": f"sensors(): {exc}"[:500]}
-        return {"ok": True, "track": track if isinstance(track, str) else str(track), "sensors": sensors}
+            return {"ok": True, "track": track, "sensors": None, "sensors_error": f"sensors(): {exc}"[:500]}
+        return {"ok": True, "track": track, "sensors": sensors}
 
     def setup(self, req: dict) -> dict:
         from wzbench.agenthost.wire import decode_value
@@ -133,7 +118,8 @@ class Host:
 
         self.arena.ensure(int(req.get("arena", 0)))
         frame, timestamp = req["frame"], req["timestamp"]
-        data = {sid: (int(f), decode_value(v, self.arena, self.layout, self.memo)) for sid, (f, v) in req["data"].items()}
+        data = {sid: (int(f), decode_value(v, self.arena, self.layout, self.memo))
+                for sid, (f, v) in req["data"].items()}
         control = self.agent.run_step(Observation(frame, timestamp, data), timestamp)
         reply: dict = {"ok": True, "control": _control_fields(control)}
         if req.get("overlay"):
@@ -150,7 +136,8 @@ class Host:
     def serve(self) -> None:
         from wzbench.agenthost.wire import MAX_REQUEST, WireError, recv_frame, send_frame
 
-        handlers = {"probe": self.probe, "open": self.open, "setup": self.setup, "step": self.step, "destroy": self.destroy}
+        handlers = {"probe": self.probe, "open": self.open, "setup": self.setup, "step": self.step,
+                    "destroy": self.destroy}
         while True:
             try:
                 req = recv_frame(self.sock, MAX_REQUEST)
@@ -172,10 +159,12 @@ class Host:
                 return
 
 
-def _single_threaded_torch() -> None:
-    torch = sys.modules.get("torch")
-    if torch is not None and torch.get_num_threads() != 1:
-        torch.set_num_threads(1)
+def _agent_spec(req: dict):
+    """The AgentSpec a request names (the judge resolved it; the class is loaded here)."""
+    from wzbench.api.registry import AgentSpec
+
+    a = req["agent"]
+    return AgentSpec(str(a["name"]), str(a["target"]), dict(a.get("defaults") or {}))
 
 
 def _spec_dict(spec) -> dict:

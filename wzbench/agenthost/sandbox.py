@@ -296,11 +296,12 @@ def _mp_helper(pid: int) -> bool:
     return any(h in cmdline for h in MP_HELPERS)
 
 
-def sweep(keep: set[int]) -> None:
+def sweep(keep: set[int], spare_mp_helpers: bool = False) -> None:
     """Kill and reap this process's children that are not in `keep` (orphans reparented to this subreaper),
-    until none is left."""
+    until none is left; with `spare_mp_helpers`, multiprocessing's own helpers too (the run's process, where a
+    spawning pool starts them)."""
     me = os.getpid()
-    keep = set(keep) | {pid for pid in children_of(me) if _mp_helper(pid)}
+    keep = set(keep) | ({pid for pid in children_of(me) if _mp_helper(pid)} if spare_mp_helpers else set())
     for _ in range(50):
         strays = children_of(me) - keep
         if not strays:

@@ -133,25 +133,16 @@ class Zygote:
 
     def end(self, pid: int) -> dict:
         """Kill the route's processes, reap them, remove its scratch folder."""
-        from wzbench.agenthost.sandbox import children_of
+        from wzbench.agenthost.sandbox import sweep
 
-        me = os.getpid()
-        for _ in range(100):
-            if self.own_pid_namespace:
-                try:
-                    os.kill(-1, signal.SIGKILL)  # every process of this namespace but init and the zygote
-                except ProcessLookupError:
-                    pass
-            for child in children_of(me):
-                try:
-                    os.kill(child, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-            self.ended.update(_reap())
-            if not children_of(me):
-                break
-            time.sleep(0.005)
-        self.ended = {p: s for p, s in self.ended.items() if p == pid}
+        if self.own_pid_namespace:
+            try:
+                os.kill(-1, signal.SIGKILL)  # every process of this namespace but init and the zygote
+            except ProcessLookupError:
+                pass
+        sweep(set())  # every child: the route's processes reparent to the zygote, a child subreaper
+        _reap()  # and those that had ended before
+        self.ended.clear()  # the route is over: nothing will ask how its processes ended
         for entry in self.scratch_root.iterdir():
             shutil.rmtree(entry, ignore_errors=True)
         return {"ok": True}

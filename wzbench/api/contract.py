@@ -28,6 +28,7 @@ from wzbench.api.sensors import SENSORS, SPEEDOMETER, SensorSpec
 from wzbench.clock import TICK_HZ
 from wzbench.control import Control
 
+PROVENANCE_LIMIT = 4096  # bytes of JSON an agent's provenance may take in each route record
 REQUIRED_METHODS = ("sensors", "setup", "run_step")  # destroy() is optional: nothing to release is the default
 
 
@@ -124,10 +125,16 @@ def provenance_of(agent) -> dict | None:
             prov = prov()
     except Exception:  # noqa: BLE001 - optional metadata never fails a route
         return None
+    return plain_provenance(prov)
+
+
+def plain_provenance(prov, allow_nan: bool = True) -> dict | None:
+    """`prov` as a plain JSON object of at most PROVENANCE_LIMIT bytes, else None (also how the judge checks a
+    provenance an agent host sends, with `allow_nan=False`: a host never sends NaN)."""
     if not isinstance(prov, dict):
         return None
     try:
-        text = json.dumps(prov, sort_keys=True)
+        text = json.dumps(prov, sort_keys=True, allow_nan=allow_nan)
     except (TypeError, ValueError):
         return None
-    return json.loads(text) if len(text) <= 4096 else None
+    return json.loads(text) if len(text) <= PROVENANCE_LIMIT else None

@@ -78,7 +78,7 @@ class InProcessExecutor:
                     pending.appendleft(retry)
         finally:
             end_zygotes()  # the agents' fork servers of this process (pool workers' end with their worker)
-            sweep(before)  # anything an agent left that reparented here
+            sweep(before, spare_mp_helpers=True)  # anything an agent left that reparented here
 
 
 def _worker_main(conn, shared, parent_pid: int) -> None:
@@ -187,7 +187,8 @@ class LocalPoolExecutor:
         before = children_of(os.getpid())
 
         def sweep_strays() -> None:  # after a worker died: its agents' processes, never a live worker
-            sweep(before | {w.proc.pid for w in pool if w is not None and w.proc.is_alive()})
+            live = {w.proc.pid for w in pool if w is not None and w.proc.is_alive()}
+            sweep(before | live, spare_mp_helpers=True)
 
         try:
             while pending or any(w is not None and w.task is not None for w in pool):
@@ -242,7 +243,7 @@ class LocalPoolExecutor:
             for w in pool:
                 if w is not None:
                     w.stop()
-            sweep(before)
+            sweep(before, spare_mp_helpers=True)
 
 
 def _ray_run(task: RouteTask):

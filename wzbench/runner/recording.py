@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import json
 import shutil
-import traceback
 from pathlib import Path
 
 import numpy as np
+
+from wzbench.errors import fault_text
 
 REPLAY_EVERY = 2  # ticks between replay samples (10 Hz)
 CAMERA_EVERY = 4  # ticks: the camera is kept at decisions on these ticks (5 Hz at most)
@@ -32,9 +33,7 @@ HOOK = "debug_overlay"
 
 
 def _short(exc: BaseException) -> str:
-    tb = traceback.extract_tb(exc.__traceback__)
-    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
-    return f"{type(exc).__name__}: {exc}{where}"[:300]
+    return fault_text(exc, 300)
 
 
 def _jpeg(rgb: np.ndarray) -> bytes:

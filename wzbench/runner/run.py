@@ -111,9 +111,10 @@ def prepare_agent(o: RunOptions, agent: AgentSpec) -> tuple[dict, list[Path], li
     fork server preloads (wzbench.agenthost.sandbox.preload_modules). An agent file under isolation is loaded
     in an agent host process (wzbench.agenthost.client.probe_agent): the judge never runs its module's code."""
     overrides = parse_agent_config(o.agent_config)
-    if (o.isolation or "none") != "none":  # the agent's working directory is its scratch folder
+    isolated = (o.isolation or "none") != "none"
+    if isolated:  # the agent's working directory is its scratch folder
         overrides = absolute_paths(overrides, os.getcwd())
-    if agent.is_file and (o.isolation or "none") != "none":
+    if agent.is_file and isolated:
         from wzbench.agenthost.client import probe_agent
 
         hidden = [Path(o.out).resolve()] if o.out else []
@@ -121,7 +122,7 @@ def prepare_agent(o: RunOptions, agent: AgentSpec) -> tuple[dict, list[Path], li
                                               o.setup_timeout)
         return config, weights, preload_modules(loaded)
     config, weights = agent.prepare(overrides)
-    if (o.isolation or "none") != "none":  # environment overrides too
+    if isolated:  # environment overrides too
         config = absolute_paths(config, os.getcwd())
     return config, weights, preload_modules(sys.modules, None if agent.is_file else agent.target.rpartition(":")[0])
 

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import copy
 import signal
-import sys
 import threading
 import time
-import traceback
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -22,7 +20,9 @@ from wzbench.api.registry import AgentSpec
 from wzbench.api.sensors import GROUND_TRUTH, SensorError, SensorSpec, validate_sensors
 from wzbench.clock import DT
 from wzbench.control import Control
+from wzbench import errors
 from wzbench.errors import AgentFault
+from wzbench.pins import single_threaded_torch
 from wzbench.runner.observe import Observer
 from wzbench.runner.status import Failure
 
@@ -92,12 +92,10 @@ class CallLimit:
 
 
 def fault_text(exc: BaseException) -> str:
-    """One line for an exception: type, message and the file:line it came from (500 characters at most)."""
+    """One line for an exception (wzbench.errors.fault_text), or "timed out" for an agent call over its limit."""
     if isinstance(exc, AgentTimeout):
         return "timed out"
-    tb = traceback.extract_tb(exc.__traceback__)
-    where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
-    return f"{type(exc).__name__}: {exc}{where}"[:500]
+    return errors.fault_text(exc)
 
 
 def as_control(value) -> Control:
@@ -105,13 +103,6 @@ def as_control(value) -> Control:
     if isinstance(value, Control):
         return value.validated()
     raise AgentFault(f"run_step must return wzbench.control.Control, got {type(value).__name__}")
-
-
-def single_threaded_torch() -> None:
-    """One route = one core: limit torch's intra-op threads if the agent brought torch in (torch is optional)."""
-    torch = sys.modules.get("torch")
-    if torch is not None and torch.get_num_threads() != 1:
-        torch.set_num_threads(1)
 
 
 def route_config(config: dict, seed: int, route_id: int, weather_id: str) -> dict:

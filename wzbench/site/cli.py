@@ -34,13 +34,12 @@ def add_report_parser(subparsers) -> None:
 
 def _warn_isolation(dirs) -> None:
     """One line on stderr per run made with --isolation none, and where each run's agent ran."""
-    from wzbench.stats.cli import provenance_warnings, run_isolation
+    from wzbench.stats.cli import isolation_warnings, run_isolation
 
     isolation = run_isolation(dirs)
     print("isolation: " + ", ".join(f"{name} {iso}" for name, iso in isolation.items()), file=sys.stderr)
-    for w in provenance_warnings(dirs):
-        if "--isolation none" in w:
-            print(f"warning: {w}", file=sys.stderr)
+    for w in isolation_warnings(dirs):
+        print(f"warning: {w}", file=sys.stderr)
 
 
 def cmd_report(args) -> int:

@@ -59,22 +59,33 @@ def compare_dirs(dirs, out, intersect=False, resamples=paired.DEFAULT_RESAMPLES,
     return doc
 
 
+def recorded_provenance(run_dir):
+    """The `provenance` a run's results.json records, or None (no file, unreadable, not recorded)."""
+    path = Path(run_dir) / "results.json"
+    try:
+        return json.loads(path.read_text()).get("provenance") if path.is_file() else None
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def isolation_warnings(dirs) -> list[str]:
+    """One line per run made with --isolation none (wzbench.provenance.isolation_warning)."""
+    from wzbench.provenance import isolation_warning
+
+    return [w for w in (isolation_warning(Path(d).name, recorded_provenance(d)) for d in dirs) if w]
+
+
 def provenance_warnings(dirs) -> list[str]:
-    """One line per way in which each run after the first was made differently from the first (wzbench.provenance:
-    catalogue, code, packages, machine, pins; an agent's own weights are expected to differ)."""
-    from wzbench.provenance import differences, isolation_warning
+    """The isolation warnings, then one line per way in which each run after the first was made differently from
+    the first (wzbench.provenance: catalogue, code, packages, machine, pins; an agent's own weights are expected to
+    differ)."""
+    from wzbench.provenance import differences
 
-    def provenance(d):
-        path = Path(d) / "results.json"
-        try:
-            return json.loads(path.read_text()).get("provenance") if path.is_file() else None
-        except (OSError, ValueError):
-            return None
-
-    first = provenance(dirs[0])
-    out = [w for w in (isolation_warning(Path(d).name, provenance(d)) for d in dirs) if w]
+    first = recorded_provenance(dirs[0])
+    out = isolation_warnings(dirs)
     for d in dirs[1:]:
-        out += [f"{Path(d).name} vs {Path(dirs[0]).name}: {line}" for line in differences(first, provenance(d))]
+        out += [f"{Path(d).name} vs {Path(dirs[0]).name}: {line}"
+                for line in differences(first, recorded_provenance(d))]
     return out
 
 
@@ -82,15 +93,7 @@ def run_isolation(dirs) -> dict[str, str]:
     """Each run's isolation (wzbench.provenance.isolation_of), by folder name."""
     from wzbench.provenance import isolation_of
 
-    out = {}
-    for d in dirs:
-        path = Path(d) / "results.json"
-        try:
-            prov = json.loads(path.read_text()).get("provenance") if path.is_file() else None
-        except (OSError, ValueError, AttributeError):
-            prov = None
-        out[Path(d).name] = isolation_of(prov)
-    return out
+    return {Path(d).name: isolation_of(recorded_provenance(d)) for d in dirs}
 
 
 def cmd_compare(args) -> int:
