@@ -1,6 +1,8 @@
 """`wzbench sensors preview`: camera / depth / semantic PNGs, LiDAR bird's-eye views (by height, by semantic tag),
 the LiDAR range image (wzbench.sensors.lidar_view) and the LiDAR raster for one layout and weather, from a pose
-on the route looking into the work zone."""
+on the route looking into the work zone. `--time` lets the traffic drive first (the ego stands at its start
+meanwhile), `--speed` gives the ego a speed at the pose: the physical camera's motion blur, drop flux, spray,
+traffic lamps and glare (docs/weather.md) then show as in a run."""
 from __future__ import annotations
 
 import math
@@ -49,24 +51,39 @@ def depth_png(depth: np.ndarray) -> np.ndarray:
     return np.stack([g, g, g], axis=-1)
 
 
+def preview_world(layout, weather: str, seed: int, time_s: float = 0.0, speed: float = 0.0):
+    """The world at the preview pose after `time_s` seconds of traffic (the ego braking at its start until
+    then), the ego moving at `speed` m/s straight ahead (the renderer takes the speed; no tick runs at it)."""
+    from wzbench.clock import DT
+    from wzbench.control import Control
+    from wzbench.sim import compile
+
+    world = compile(layout, seed, weather=weather if weather in ("clear_day", "foggy_dusk", "storm_night")
+                    else "clear_day")
+    for _ in range(int(round(time_s / DT))):
+        world.step(Control(throttle=0.0, steer=0.0, brake=1.0))
+    world.ego.x, world.ego.y, world.ego.yaw = preview_pose(layout)
+    world.ego.speed, world.ego.steer_angle = float(speed), 0.0
+    return world
+
+
 def run_preview(layout_ref: str, weather: str, out: str | Path, width: int = 768, height: int = 432,
-                seed: int = 0, weather_model: str = "carla") -> list[Path]:
+                seed: int = 0, weather_model: str = "carla", time_s: float = 0.0, speed: float = 0.0) -> list[Path]:
     from PIL import Image
 
     from wzbench.api.sensors import CAMERA, LIDAR, SensorSpec
     from wzbench.sensors.renderer import Renderer
     from wzbench.sensors.weather import weather_params
-    from wzbench.sim import compile
-
     from wzbench.sim.tyres import WEATHER_MODELS
 
     if weather_model not in WEATHER_MODELS:
         raise InputError("--weather-model", str(weather_model), f"unknown value (allowed: {', '.join(WEATHER_MODELS)})")
+    for name, v in (("--time", time_s), ("--speed", speed)):
+        if not 0.0 <= v <= 600.0:
+            raise InputError(name, str(v), "must be in 0..600")
     layout = load(layout_ref)
     weather_params(weather)  # validates the id
-    world = compile(layout, seed, weather=weather if weather in ("clear_day", "foggy_dusk", "storm_night")
-                    else "clear_day")
-    world.ego.x, world.ego.y, world.ego.yaw = preview_pose(layout)
+    world = preview_world(layout, weather, seed, time_s, speed)
     specs = [SensorSpec(CAMERA, "front", 1.6, 0.0, 1.7, pitch=-15.0, width=width, height=height, fov=90.0,
                         params={"outputs": ["rgb", "depth", "semantic"]}),
              SensorSpec(LIDAR, "lidar", 1.6, 0.0, 1.7, params={"preset": "perception", "semantic": True,
@@ -108,6 +125,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--weather-model", default="carla", help="carla (default, wzbench-v2) | physical "
                                                             "(docs/weather.md)")
+    p.add_argument("--time", type=float, default=0.0,
+                   help="seconds the traffic drives before the frame, the ego standing at its start (default 0)")
+    p.add_argument("--speed", type=float, default=0.0,
+                   help="the ego's speed at the pose, m/s: the physical camera's motion blur and drops (default 0)")
     p.set_defaults(func=cmd_preview)
 
 
@@ -118,7 +139,7 @@ def cmd_preview(args) -> int:
 
     try:
         paths = run_preview(args.layout, args.weather, args.out, args.width, args.height, args.seed,
-                            args.weather_model)
+                            args.weather_model, args.time, args.speed)
     except RendererUnavailable as exc:
         print(f"wzbench: error: {exc}", file=sys.stderr)
         return 2

@@ -11,8 +11,6 @@ wzbench.runner.observe uses; `model` is the weather model, docs/weather.md). Dat
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from wzbench.api.sensors import CAMERA, LIDAR, SensorError, SensorSpec
@@ -70,10 +68,10 @@ class Renderer:
         out: dict = {}
         motion = {}
         if self.light.model == "physical":  # motion blur and the windscreen's drop flux (weather_effects)
-            from wzbench.sim.vehicle import L_REAR, slip_angle
+            from wzbench.sim.vehicle import yaw_rate
 
             speed = float(e.speed)
-            motion = dict(speed=speed, yaw_rate=speed * math.sin(slip_angle(float(e.steer_angle))) / L_REAR)
+            motion = dict(speed=speed, yaw_rate=yaw_rate(speed, float(e.steer_angle)))
         for sid, (cam, outputs, _s) in self.cameras.items():
             res = cam.render(e.x, e.y, e.yaw, frame=frame, outputs=outputs, **motion)
             out[sid] = res["rgb"] if outputs == ("rgb",) else res

@@ -131,6 +131,11 @@ def slip_angle(steer_angle: float) -> float:
     return math.atan(L_REAR / WHEELBASE * math.tan(steer_angle))
 
 
+def yaw_rate(speed: float, steer_angle: float) -> float:
+    """The bicycle model's yaw rate v sin(beta) / l_r (rad/s) at road-wheel angle `steer_angle`."""
+    return speed * math.sin(slip_angle(steer_angle)) / L_REAR
+
+
 def arc_pose(x: float, y: float, yaw: float, beta: float, ds: float, frac: float = 1.0):
     """Pose after travelling frac * ds along the bicycle arc with slip angle beta (exact for constant steer)."""
     d = ds * frac

@@ -18,7 +18,9 @@ Plan: the dataset's own layouts (wzbench.wave.generate.training_layout, same see
 split), filtered by family; `rollouts` rollouts per layout, each under its own condition and seed. Sequence
 keys end in ``_a<r>`` (replays: ``_r<r>``). Each rollout's poses are written to ``rollouts/<key>.json``
 before its frames, so a rerun neither drives again nor rewrites finished frames (resume); the frames carry
-``metadata.source = "rollout:<agent>"``. Deterministic: the simulator and the agent are, for a seed.
+``metadata.source = "rollout:<agent>"``. Deterministic: the simulator and the agent are, for a seed. Under the
+`physical` weather model the rollout file also keeps each pose's yaw rate and traffic (``motion``), so its
+frames get the camera weather effects of the closed-loop frame of that state (docs/weather.md).
 """
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ from wzbench.clock import DT
 from wzbench.scenarios import model as M
 from wzbench.wave import generate as GEN
 from wzbench.wave import schema
-from wzbench.wave.replay import END_MARGIN, Pose
+from wzbench.wave.replay import END_MARGIN, Pose, TrafficCar
 
 STUCK_SPEED = 0.3  # m/s
 SIM_WEATHER = {"day": "clear_day", "dusk": "foggy_dusk", "night": "storm_night"}
@@ -83,6 +85,18 @@ def build_plan(cfg: GEN.GenConfig, rc: RolloutConfig) -> list[GEN.Sequence]:
                 seqs.append(GEN.Sequence(town, k, lay.family, lay.device_type, lay.seed, opt.option_id, opt.command,
                                          r, cond, seed, split, 0, kind="a"))
     return seqs
+
+
+def pose_of(world, station: float, lateral: float) -> Pose:
+    """The ego's pose in `world` now, with what its camera's renderer takes from the world besides the place: the
+    yaw rate (the renderer's bicycle-model rate, wzbench.sensors.renderer) and the traffic."""
+    from wzbench.sim.vehicle import yaw_rate
+
+    ego = world.ego
+    traffic = tuple(TrafficCar(int(v.vehicle_id), float(v.x), float(v.y), float(v.yaw), float(v.speed),
+                               float(v.length), float(v.width)) for v in world.traffic)
+    return Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral,
+                yaw_rate(float(ego.speed), float(ego.steer_angle)), traffic)
 
 
 def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, frame_dt: float,
@@ -139,7 +153,7 @@ def rollout(layout: M.Layout, spec, option_id: str, weather_id: str, seed: int, 
                 if not rc.still_frames or standing <= rc.still_frames:
                     if expert_driving:
                         by_expert.append(len(poses))
-                    poses.append(Pose(float(ego.x), float(ego.y), float(ego.yaw), float(ego.speed), station, lateral))
+                    poses.append(pose_of(world, station, lateral))
                 digest.update(np.array([ego.x, ego.y, ego.yaw, ego.speed], np.float64).tobytes())
             episode.step(control)
             tick += 1
@@ -200,6 +214,29 @@ def _pose_doc(p: Pose) -> list[float]:
     return [p.x, p.y, p.yaw, p.speed, p.station, p.lateral]
 
 
+def _motion_doc(p: Pose) -> list:
+    """A pose's yaw rate and traffic (TrafficCar fields in order) for the rollout file's `motion`."""
+    return [p.yaw_rate, [[c.vehicle_id, c.x, c.y, c.yaw, c.speed, c.length, c.width] for c in p.traffic]]
+
+
+def poses_doc(poses: list[Pose], motion: bool) -> dict:
+    """A rollout file's `poses` (x, y, yaw, speed, station, lateral) and, with `motion`, their yaw rate and
+    traffic (`motion`: what a physical frame renders besides the place)."""
+    doc = {"poses": [_pose_doc(p) for p in poses]}
+    if motion:
+        doc["motion"] = [_motion_doc(p) for p in poses]
+    return doc
+
+
+def poses_from_doc(doc: dict) -> list[Pose]:
+    """A rollout file's poses, with their yaw rate and traffic where it kept them (`motion`, physical folders)."""
+    poses = [Pose(*v) for v in doc["poses"]]
+    if "motion" not in doc:
+        return poses
+    return [dataclasses.replace(p, yaw_rate=rate, traffic=tuple(TrafficCar(*c) for c in cars))
+            for p, (rate, cars) in zip(poses, doc["motion"])]
+
+
 class RolloutWorker(GEN.SequenceWorker):
     """A SequenceWorker whose poses come from an agent's rollout (cached in rollouts/<key>.json)."""
 
@@ -214,7 +251,7 @@ class RolloutWorker(GEN.SequenceWorker):
 
     def _cached(self, seq: GEN.Sequence) -> list[Pose] | None:
         path = self.out / "rollouts" / f"{seq.key}.json"
-        return [Pose(*v) for v in json.loads(path.read_text())["poses"]] if path.exists() else None
+        return poses_from_doc(json.loads(path.read_text())) if path.exists() else None
 
     def _drive(self, seq: GEN.Sequence) -> list[Pose]:
         """Drive the rollout now (its layout loaded) and write its poses to rollouts/<key>.json."""
@@ -222,7 +259,7 @@ class RolloutWorker(GEN.SequenceWorker):
                               self.cfg.frame_dt, self.rc, self.cfg.weather_model)
         doc = {"sequence": seq.key, "plan": dataclasses.asdict(seq), "agent": self.rc.agent, "condition": seq.condition,
                "sim_weather": sim_weather(seq.condition), "seed": seq.seed, **info,
-               "poses": [_pose_doc(p) for p in poses]}
+               **poses_doc(poses, motion=self.cfg.weather_model == "physical")}  # carla frames use no motion
         GEN._atomic_bytes(self.out / "rollouts" / f"{seq.key}.json", json.dumps(doc, default=str).encode())
         return poses
 

@@ -259,7 +259,7 @@ class SequenceWorker:
             name = seq.frame_name(i)
             depth = None
             if self.cfg.sensors:
-                cap = self._rig.capture(pose.as_tuple(), i)
+                cap = self._rig.capture(pose.as_tuple(), i, **self.motion(pose))
                 depth = cap["depth"]
                 _atomic_bytes(self.out / "images" / f"{name}.png", _png_bytes(cap["rgb"]))
                 if "lidar" in cap:
@@ -281,6 +281,14 @@ class SequenceWorker:
             _atomic_bytes(self.out / "annotations" / f"{name}.json", json.dumps(doc, separators=(",", ":")).encode())
             records.append(_record(doc))
         return records
+
+    def motion(self, pose) -> dict:
+        """What the camera takes from a pose besides its place: under `physical` the ego's speed and yaw rate and
+        the frame's traffic, for the weather effects of a run (docs/weather.md); under `carla` nothing, so its
+        frames stay those of the empty road they always were (no traffic drawn, the model has no motion effects)."""
+        if self.cfg.weather_model != "physical":
+            return {}
+        return {"speed": pose.speed, "yaw_rate": pose.yaw_rate, "traffic": pose.traffic}
 
     def close(self):
         if self._rig is not None:

@@ -4,7 +4,9 @@ Frames are taken every `frame_dt` seconds of driving: the station advances by th
 frame_dt. The lateral offset is an Ornstein-Uhlenbeck process in the station (correlation length 30 m,
 stationary sigma 0.45 m, clipped to +-1.2 m); the heading follows the offset's slope plus Gaussian noise
 (sigma 1.5 deg; one frame in ten gets sigma 5 deg); the speed wanders between 35 % and 100 % of the limit.
-Everything comes from one numpy Generator, so a sequence replays identically for its seed.
+Everything comes from one numpy Generator, so a sequence replays identically for its seed. A pose's yaw rate
+is its speed times the option's curvature there (the heading noise perturbs the view, it is not a turn); a
+replay has no traffic. An agent's rollout (wzbench.wave.dagger) records both from the world.
 """
 from __future__ import annotations
 
@@ -25,6 +27,18 @@ END_MARGIN = 32.0  # m of option left ahead of the last frame (the centre-line w
 
 
 @dataclass(frozen=True)
+class TrafficCar:
+    """A traffic vehicle as a frame's renderer takes it (wzbench.sensors.scene.Scene.update)."""
+    vehicle_id: int
+    x: float
+    y: float
+    yaw: float  # rad
+    speed: float
+    length: float
+    width: float
+
+
+@dataclass(frozen=True)
 class Pose:
     x: float
     y: float
@@ -32,6 +46,8 @@ class Pose:
     speed: float
     station: float
     lateral: float  # m, + right of the option
+    yaw_rate: float = 0.0  # rad/s: with the speed, the physical camera's motion blur (docs/weather.md)
+    traffic: tuple[TrafficCar, ...] = ()  # the traffic of the frame (rollouts; replays have none)
 
     def as_tuple(self) -> tuple[float, float, float]:
         return (self.x, self.y, self.yaw)
@@ -45,6 +61,7 @@ def replay_poses(points, rng: np.random.Generator, speed_limit: float, frame_dt:
     if total <= 1.0:
         return []
     heads = np.unwrap(G.headings(pts))
+    curvature = np.gradient(heads, cum)  # rad/m along the option
     s = float(rng.uniform(0.0, 5.0))
     d = float(rng.normal(0.0, LATERAL_SIGMA)) if perturb else 0.0
     v_frac = float(rng.uniform(0.35, 1.0))
@@ -66,7 +83,8 @@ def replay_poses(points, rng: np.random.Generator, speed_limit: float, frame_dt:
         else:
             d_next, slope, noise = 0.0, 0.0, 0.0
         nx, ny = -math.sin(h), math.cos(h)
-        out.append(Pose(x + d * nx, y + d * ny, float(G.wrap_angle(h + slope + noise)), v, s, d))
+        out.append(Pose(x + d * nx, y + d * ny, float(G.wrap_angle(h + slope + noise)), v, s, d,
+                        v * float(np.interp(s, cum, curvature))))
         s += step
         d = d_next
     return out
