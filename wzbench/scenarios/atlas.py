@@ -12,6 +12,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from wzbench.geometry import as_points, rect_corners  # noqa: E402
 from wzbench.scenarios import model as M  # noqa: E402
+from wzbench.scenarios import work_vehicle  # noqa: E402
 from wzbench.scenarios.markings import PaintRule  # noqa: E402
 
 _HEX = {k: "#%02x%02x%02x" % rgb for k, rgb in M.OBJECT_COLOURS.items()}
@@ -121,6 +122,11 @@ def _straight_panel(ax, layout: M.Layout) -> None:
     for p in layout.props:
         (s, dd), = to_sd([[p.x, p.y]])
         ax.plot(s, dd, "o" if p.kind == "worker" else "s", color=PROP_COLOURS[p.kind], markersize=3, zorder=7)
+    for k, (_t, poses) in enumerate(_work_vehicles(layout)):  # v4: where it waits and its pull-out, dashed
+        sd = to_sd(poses[:, :2])
+        ax.plot(sd[:1, 0], sd[:1, 1], "s", color=PROP_COLOURS["work_vehicle"], markersize=5, markeredgewidth=0.8,
+                markeredgecolor="white", zorder=8)
+        ax.plot(sd[:, 0], sd[:, 1], color=PROP_COLOURS["work_vehicle"], linewidth=1.0, linestyle="--", zorder=8)
     for el in layout.work_zone.elements:
         if el.kind in ("advance_sign", "end_sign"):
             continue
@@ -162,6 +168,18 @@ def _controls_and_movers(ax, layout: M.Layout) -> None:
         pts = as_points(w.points)
         ax.plot(pts[:, 0], pts[:, 1], color=PROP_COLOURS["worker"], linewidth=0.9, linestyle=":", zorder=8,
                 label="walking workers" if k == 0 else None)
+    for k, (t, poses) in enumerate(_work_vehicles(layout)):
+        box = rect_corners(poses[0, 0], poses[0, 1], poses[0, 2], t.length, t.width)
+        ax.fill(box[:, 0], box[:, 1], facecolor=PROP_COLOURS["work_vehicle"], edgecolor="white", linewidth=0.6,
+                zorder=8, label="work vehicle pulling out" if k == 0 else None)
+        ax.plot(poses[:, 0], poses[:, 1], color=PROP_COLOURS["work_vehicle"], linewidth=1.0, linestyle="--", zorder=8)
+
+
+def _work_vehicles(layout: M.Layout) -> list:
+    """(traffic spec, its pull-out poses) of each work vehicle that leaves the work space (v4)."""
+    centres = {f"corridor:{c.corridor_id}": c.centre for c in layout.corridor}
+    return [(t, work_vehicle.pull_out_poses(centres[t.path], t.s0, t.offset, t.pull_out))
+            for t in layout.traffic if t.kind == work_vehicle.KIND and t.path in centres]
 
 
 def render_atlas(layout: M.Layout, path: str | Path, dpi: int = 110) -> None:

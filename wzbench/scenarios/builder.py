@@ -26,12 +26,18 @@ PROP_SIZES = {  # length, width, height
     "flagger": (0.6, 0.9, 2.1),  # a worker with a STOP / SLOW paddle (18 in across, MUTCD 6E.03) on a 2 m staff
     "temporary_signal": (2.5, 1.6, 4.5),  # trailer-mounted signal: two 12 in heads on a mast (MUTCD 4D.07, 6F.84)
 }
+# which device lines a spec's work_zone.device_spacing_m spaces (its taper_m or tangent_m); downstream and one-lane
+# tapers keep their devices about 20 ft apart
+SPACED_ELEMENTS = {"shoulder_taper": "taper", "merging_taper": "taper", "shifting_taper": "taper",
+                   "return_taper": "taper", "crossover": "taper", "buffer": "tangent", "work_space": "tangent",
+                   "two_way_section": "tangent"}
 
 
 class LayoutBuilder:
     """Collects world-frame objects for one layout; ids are assigned in insertion order."""
 
-    def __init__(self, ref: ReferenceLine, road: RoadDraw, rng: np.random.Generator):
+    def __init__(self, ref: ReferenceLine, road: RoadDraw, rng: np.random.Generator,
+                 spacing: dict[str, float] | None = None):
         self.ref = ref
         self.road = road
         self.rng = rng
@@ -44,6 +50,11 @@ class LayoutBuilder:
         self.traffic: list[M.TrafficSpec] = []
         self.closed_polys: list[np.ndarray] = []
         self.worker_spots: list[tuple] = []  # (prop_id, s, d, s_a, s_b, d_inner, side, room) of work_space_props
+        self.asked_walks: dict[int, float] = {}  # prop_id -> walk length (m, 0: stands) of a spec's workers
+        self.spacing = dict(spacing or {})  # "taper" / "tangent" -> the longest gap asked between devices, m
+        self.spaced: set[str] = set()  # the classes of SPACED_ELEMENTS placed at the asked spacing
+        self.unspaced: dict[str, tuple[str, str]] = {}  # class -> (element, line device) laid end to end instead
+        self.stations: dict[int, float] = {}  # device_id -> the station of its centre (device_line)
         self._next_id = 1
 
     # ---- map lanes -------------------------------------------------------------------------------
@@ -110,21 +121,29 @@ class LayoutBuilder:
                     single: bool = False) -> M.ZoneElement:
         """Place devices along a lateral profile between two stations and record the zone element.
 
-        Point devices are spaced at most `spacing_max` apart (with noise, measured in the world); line
-        devices (barriers, fences) are laid end to end.
+        Point devices are spaced at most `spacing_max` apart (with noise, measured in the world), or at most the
+        spacing a spec asked for this line's class (SPACED_ELEMENTS); line devices (barriers, fences) are laid end
+        to end.
         """
         h, w, length = M.DEVICE_SIZES[device_type]
         ids = []
+        cls = SPACED_ELEMENTS.get(element) if spacing_max > 0 and not single else None
+        asked = self.spacing.get(cls)
         if single:
             s_centres = np.array([s_a])
             lat_noise = np.zeros(1)
         elif device_type in M.LINE_DEVICES:
+            if asked:
+                self.unspaced.setdefault(cls, (element, device_type))
             pitch = length + LINE_JOINT
             n = max(1, int(math.floor((s_b - s_a) / pitch)))
             s_centres = s_a + pitch * (np.arange(n) + 0.5)
             lat_noise = np.zeros(n)
         else:
             target = max(1.0, 0.9 * spacing_max - 2 * LONG_NOISE) if spacing_max > 0 else 3.0
+            if asked:  # the noise never opens a gap wider than asked
+                target = asked - 2 * LONG_NOISE
+                self.spaced.add(cls)
             n = max(1, int(math.ceil((s_b - s_a) / target)))
             s_centres = np.linspace(s_a, s_b, n + 1)
             if not endpoints:
@@ -135,9 +154,10 @@ class LayoutBuilder:
         pts = self.ref.to_world(s_centres, d)
         slope = (profile(s_centres + 0.5) - profile(s_centres - 0.5))
         yaw = self.ref.heading(s_centres) + np.arctan(slope)
-        for (x, y), a in zip(pts, yaw):
+        for (x, y), a, s_c in zip(pts, yaw, s_centres):
             i = self._new_id()
             ids.append(i)
+            self.stations[i] = float(s_c)
             self.devices.append(M.Device(i, device_type, float(x), float(y), float(np.degrees(a)),
                                          length, w, h, element))
         d0, d1 = profile(np.array([s_a, s_b]))
@@ -145,6 +165,15 @@ class LayoutBuilder:
                            float(spacing_max), ids)
         self.elements.append(el)
         return el
+
+    def extent(self, kind: str, s_a: float, s_b: float) -> tuple[float, float] | None:
+        """Stations of the first and the last end of the devices that `kind` lines between s_a and s_b place."""
+        by_id = {d.device_id: d for d in self.devices}
+        ends = [(self.stations[i] - (by_id[i].length / 2 if by_id[i].type in M.LINE_DEVICES else 0.0),
+                 self.stations[i] + (by_id[i].length / 2 if by_id[i].type in M.LINE_DEVICES else 0.0))
+                for el in self.elements if el.kind == kind and el.s_start < s_b and el.s_end > s_a
+                for i in el.device_ids if i in self.stations]
+        return (min(a for a, _ in ends), max(b for _, b in ends)) if ends else None
 
     def barricades_across(self, element: str, s: float, d_from: float, d_to: float) -> M.ZoneElement:
         """Type 3 barricades standing across a closed lane at station s (facing traffic)."""
@@ -189,31 +218,50 @@ class LayoutBuilder:
         self.props.append(p)
         return p
 
-    def work_space_props(self, s_a: float, s_b: float, d_inner: float, d_outer: float) -> None:
-        """Work vehicles and workers inside the work space, clear of the device line by >= 1 m."""
+    def work_space_props(self, s_a: float, s_b: float, d_inner: float, d_outer: float,
+                         workers: list[tuple[float, float, float]] | None = None) -> list[tuple[float, float]]:
+        """Work vehicles and workers inside the work space, clear of the device line by >= 1 m; `workers` (a
+        spec's: s from s_a, d from d_inner into the work space, walk length) replace the drawn workers. Returns the
+        work vehicles' (s, d)."""
         side = 1.0 if d_outer > d_inner else -1.0
         room = abs(d_outer - d_inner)
         length = s_b - s_a
+        vehicles = []
         if room >= PROP_SIZES["work_vehicle"][1] + 1.2 and length > 20:
             n_veh = 1 if length < 90 else 2
             for k in range(n_veh):
                 s = s_a + length * (k + 1) / (n_veh + 1) + self.rng.uniform(-3, 3)
                 d = d_inner + side * (1.0 + PROP_SIZES["work_vehicle"][1] / 2)
                 self.prop("work_vehicle", s, d)
-        if room >= 1.6:
+                vehicles.append((float(s), float(d)))
+        if workers is not None:
+            for s_rel, d_rel, walk in workers:
+                s, d = s_a + s_rel, d_inner + side * d_rel
+                p = self.prop("worker", s, d, float(self.rng.uniform(-180, 180)))
+                self.worker_spots.append((p.prop_id, s, d, s_a, s_b, d_inner, side, room))
+                self.asked_walks[p.prop_id] = walk
+        elif room >= 1.6:
             for _ in range(int(self.rng.integers(1, 4))):
                 s = float(self.rng.uniform(s_a + 5, max(s_a + 6, s_b - 5)))
                 d = d_inner + side * (1.0 + float(self.rng.uniform(0.3, max(0.31, min(room - 1.3, 2.5)))))
                 p = self.prop("worker", s, d, float(self.rng.uniform(-180, 180)))
                 self.worker_spots.append((p.prop_id, s, d, s_a, s_b, d_inner, side, room))
+        return vehicles
 
-    def walks(self, rng: np.random.Generator) -> list[M.Walk]:
+    def walks(self, rng: np.random.Generator, drawn: bool = True) -> list[M.Walk]:
         """v4: each worker of work_space_props walks to and fro along the work space, parallel to the device line:
         every other one within 0.5-1.0 m of the line's inner face (the worker's own half width beyond it), the
         rest where it stands; 10-30 m there and back, at 0.9-1.4 m/s (pedestrian walking speeds, MUTCD 4E.06's
-        design value is 1.07 m/s)."""
+        design value is 1.07 m/s). A spec's worker walks its own walk_m downstream from where it stands (from
+        there at t = 0), or stands; `drawn` False: only those."""
         out = []
         for k, (pid, s, d, s_a, s_b, d_inner, side, room) in enumerate(self.worker_spots):
+            if pid in self.asked_walks:
+                if self.asked_walks[pid] > 0:
+                    out.append(self._walk(pid, s, s + self.asked_walks[pid], d, float(rng.uniform(0.9, 1.4)), 0.0))
+                continue
+            if not drawn:
+                continue
             length = float(rng.uniform(10.0, 30.0))
             lo, hi = s_a + 2.0, s_b - 2.0
             a = float(np.clip(s - length / 2, lo, max(lo, hi - 1.0)))
@@ -223,12 +271,15 @@ class LayoutBuilder:
             near = k % 2 == 0 and room >= 1.6
             lat = d_inner + side * (WALK_FACE_GAP + float(rng.uniform(0.0, 0.5)) + PROP_SIZES["worker"][1] / 2) \
                 if near else d
-            ss = np.linspace(a, b, max(2, int((b - a) / 2.0) + 1))
-            pts = self.ref.to_world(ss, np.full_like(ss, lat))
             speed = float(rng.uniform(0.9, 1.4))
-            out.append(M.Walk(pid, [[float(x), float(y)] for x, y in pts], speed,
-                              float(rng.uniform(0.0, 2.0 * (b - a)))))
+            out.append(self._walk(pid, a, b, lat, speed, float(rng.uniform(0.0, 2.0 * (b - a)))))
         return out
+
+    def _walk(self, pid: int, a: float, b: float, d: float, speed: float, phase: float) -> M.Walk:
+        """A walk between stations a and b at offset d (points about 2 m apart)."""
+        ss = np.linspace(a, b, max(2, int((b - a) / 2.0) + 1))
+        pts = self.ref.to_world(ss, np.full_like(ss, d))
+        return M.Walk(pid, [[float(x), float(y)] for x, y in pts], speed, phase)
 
     def closed_area(self, s_a: float, s_b: float, inner: Profile, outer: Profile) -> None:
         s = np.linspace(s_a, s_b, max(3, int((s_b - s_a) / 2) + 1))

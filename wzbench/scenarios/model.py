@@ -103,7 +103,7 @@ COMMANDS = {
     "CHANGELANELEFT": 5,
     "CHANGELANERIGHT": 6,
 }
-TRAFFIC_KINDS = ("lead", "oncoming", "slow", "adjacent")
+TRAFFIC_KINDS = ("lead", "oncoming", "slow", "adjacent", "work_vehicle")
 WEATHER_IDS = ("clear_day", "foggy_dusk", "storm_night")
 # CARLA WeatherParameters for the three closed-loop weathers (docs/sensors.md, "Weather and lighting")
 WEATHERS: dict[str, dict[str, float]] = {
@@ -281,6 +281,9 @@ class TrafficSpec:
     speed: float  # desired speed, m/s
     length: float = 4.6
     width: float = 1.9
+    # a work vehicle (v4) waits parked `offset` m beside its path (right +) at s0, then pulls out over `pull_out` m
+    offset: float = field(default=0.0, metadata={"omit_empty": True})
+    pull_out: float = field(default=0.0, metadata={"omit_empty": True})
 
 
 CONTROL_KINDS = ("flagger", "signal")  # one-lane two-way traffic control (MUTCD 6C.11 / TA-10, 6C.14 / TA-12)

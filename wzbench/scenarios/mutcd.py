@@ -18,6 +18,7 @@ LATERAL_BUFFER_TYPICAL = 0.6
 MIN_OPEN_LANE_WIDTH = 3.0  # to the near face of devices
 MIN_SHOULDER_AS_LANE = 3.0
 DOWNSTREAM_TAPER = (15.0, 30.0)  # length range, spacing about 6 m
+DOWNSTREAM_TAPER_RULE = (50 * 0.3048, 100 * 0.3048)  # m a lane: 50-100 ft (Table 6C-3; the recipes draw the above)
 FLAGGER_TAPER = (15.0, 30.0)
 FLAGGER_TAPER_MIN = 50 * 0.3048  # m: a one-lane, two-way traffic taper is 50-100 ft (MUTCD Table 6C-3)
 FLAGGER_TAPER_MAX = 100 * 0.3048

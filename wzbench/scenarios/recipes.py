@@ -15,7 +15,7 @@ import numpy as np
 
 from wzbench.errors import InputError
 from wzbench.scenarios import model as M
-from wzbench.scenarios import mutcd
+from wzbench.scenarios import mutcd, work_vehicle
 from wzbench.scenarios.builder import PROP_SIZES, LayoutBuilder, make_route
 from wzbench.scenarios.frenet import Profile, ReferenceLine
 from wzbench.scenarios.remarking import remark_shift
@@ -52,6 +52,16 @@ LEAD_IN_RANGE_S = (2.0, 30.0)
 MAP_BEFORE_ROUTE = 10.0  # m of road modelled behind a route that starts before its signs
 LEAD_IN_MARGIN = 5.0  # m more than lead_in_s at the approach speed, measured on the reference line: an inner lane
 # of a curve is shorter (0.8 % for a lane 7 m inside a 900 m radius), the route must still drive the full lead-in
+DEVICE_SPACING_MIN = 3.0  # m (10 ft): work_zone.device_spacing_m's practical minimum (two drums never touch)
+EXIT_AT = 0.55  # the ramp leaves the right lane this far into the exit gap (of its length)
+EXIT_GAP = (30.0, 400.0)  # m, work_zone.exit_gap_m
+FORK_SPLIT = (70.0, 200.0)  # m over which a fork's branches separate: drawn 70-110, a spec's nose distance up to 200
+FORK_NOSE_MIN = 10.0  # m: the gore nose stands at least this far after the split
+
+
+def stated_down(bound: float, digits: int) -> float:
+    """An upper bound as a refusal states it, rounded down (so that the stated bound itself keeps the rule)."""
+    return math.floor(float(bound) * 10**digits + 1e-9) / 10**digits
 
 
 def stated(bound: float, digits: int) -> float:
@@ -177,6 +187,7 @@ class _Plan:
         self.L = lambda w: mutcd.taper_length(w, self.v)  # noqa: E731
         self.taper_spacing = mutcd.taper_spacing_max(self.v)
         self.tangent_spacing = mutcd.tangent_spacing_max(self.v)
+        self.spacing = self.device_spacing()
         self.buffer = mutcd.buffer_length(self.v) * float(self.rng.uniform(1.0, 1.2))
         if "buffer_length" in self.zone:
             frac = BUFFER_FRACTION[family]
@@ -190,6 +201,35 @@ class _Plan:
         rtype = mutcd.road_type(self.v, style.freeway, style.urban)
         self.signs = mutcd.SIGN_SPACING[rtype]
         self.rtype = rtype
+
+    def device_spacing(self) -> dict[str, float]:
+        """The spec's work_zone.device_spacing_m ({"taper", "tangent"}: the longest gap between devices, m), each at
+        most MUTCD 6F.63's maximum at the road's speed (1.0 / 2.0 x the speed in mph, in ft)."""
+        asked = dict(self.zone.get("device_spacing") or {})
+        rules = {"taper": (self.taper_spacing, "1.0"), "tangent": (self.tangent_spacing, "2.0")}
+        for cls, want in asked.items():
+            top, times = stated_down(rules[cls][0], 1), rules[cls][1]
+            if want > top + 1e-9:
+                raise InputError(self.source, f"work_zone.device_spacing_m.{cls}_m",
+                                 f"{want:g} m is above the maximum spacing on a {cls} at {self.v / mutcd.MPH:.0f} mph "
+                                 f"({times} x the speed in mph, in ft; MUTCD 6F.63) (allowed: "
+                                 f"{DEVICE_SPACING_MIN:.1f}-{top:.1f})")
+        return asked
+
+    def downstream_taper(self, lanes: int) -> float:
+        """Length of a downstream taper returning `lanes` lanes (or a shoulder): drawn 15-30 m, or the spec's
+        work_zone.downstream_taper_m, at most 100 ft a lane (MUTCD Table 6C-3). Drawn either way, so that the rest
+        of the layout does not move."""
+        drawn = float(self.rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+        if "downstream_taper" not in self.zone:
+            return drawn
+        want = float(self.zone["downstream_taper"])
+        top = stated_down(mutcd.DOWNSTREAM_TAPER_RULE[1] * max(1, lanes), 2)
+        if want > top + 1e-9:
+            raise InputError(self.source, "work_zone.downstream_taper_m",
+                             f"{want:g} m is above 100 ft a lane for the {max(1, lanes)} lane(s) it returns (MUTCD "
+                             f"Table 6C-3) (allowed: {mutcd.DOWNSTREAM_TAPER_RULE[0]:.2f}-{top:.2f})")
+        return want
 
     def buf(self, family: str) -> float:
         """Longitudinal buffer length of `family`: the spec's buffer_length_m, else the drawn B x fraction."""
@@ -393,7 +433,10 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
             if plan.rng.random() < 0.5 and plan.family not in ("fork", "exit_ramp"):
                 b.prop("parked_car", float(s), d)
     _arrow_boards(plan, b)
-    walks = b.walks(plan.rng) if plan.zone.get("moving_workers") else []  # v4: drawn last, v2 draws unmoved
+    _check_spacing_placed(plan, b)
+    moving = bool(plan.zone.get("moving_workers"))  # v4: drawn last, v2 draws unmoved (a spec's walk_m walks)
+    walks = b.walks(plan.rng, drawn=moving) if moving or b.asked_walks else []
+    _work_vehicle_exit(plan, b, walks)
     closed = np.vstack(b.closed_polys) if len(b.closed_polys) == 1 else _merge_polys(b.closed_polys)
     wz = M.WorkZone(speed_limit=r.zone_speed, approach_speed=r.speed, side=side, offset=offset,
                     closed_lane_ids=closed_lane_ids, elements=b.elements, closed_area=closed.tolist())
@@ -417,6 +460,93 @@ def _finish(plan: _Plan, b: LayoutBuilder, layout_id: str, index: int, route_opt
                     family=plan.family, seed=plan.seed, device_type=placed_label(p.device_type, b.devices), road=road, work_zone=wz,
                     devices=b.devices, props=b.props, corridor=b.corridor, trajectory_options=b.options,
                     route=route, traffic=b.traffic, params=params, walks=walks)
+
+
+WORK_VEHICLE_EXIT_FAMILIES = ("lane_closure_merge",)  # a work space beside an open lane of the route's direction
+
+
+def _work_vehicle_exit(plan: _Plan, b: LayoutBuilder, walks: list[M.Walk]) -> None:
+    """v4 (props.work_vehicle_exit: auto, true, false): a work vehicle parked at the work space's downstream end
+    that pulls out into the open lane beside it (wzbench.scenarios.work_vehicle), at the first spot, from the
+    downstream end, where it stands and pulls out clear of everything; `auto` leaves it out where none is clear,
+    `true` refuses the spec. Drawn from nothing, so every other object and draw stays as it was."""
+    want = plan.zone.get("work_vehicle_exit", False)
+    if want is False:
+        return
+    key = "props.work_vehicle_exit"
+    exit_ = getattr(b, "work_exit", None)
+    if exit_ is None:
+        if want is True:
+            raise InputError(plan.source, key, f"true, but a {plan.family} layout has no work space beside an open "
+                                               f"lane of the route's direction (used by: "
+                                               f"{', '.join(WORK_VEHICLE_EXIT_FAMILIES)})")
+        return
+    corridor_id, s_a, s_b, d_inner, side = exit_
+    length, width = PROP_SIZES["work_vehicle"][:2]
+    stations = np.arange(s_b - length / 2 - 1.0, s_a + length / 2 + 1.0, -1.0)
+    xy = b.ref.to_world(stations, d_inner + side * (1.0 + width / 2))
+    spots = list(zip(xy[:, 0], xy[:, 1], b.ref.heading(stations)))
+    centre = next(c.centre for c in b.corridor if c.corridor_id == corridor_id)
+    spec = work_vehicle.place(centre, f"corridor:{corridor_id}", spots, plan.road.zone_speed, b.devices, b.props,
+                              walks)
+    if spec is None and want is True:
+        raise InputError(plan.source, key, "true, but no place at the work space's end lets a work vehicle pull out "
+                                           f"{work_vehicle.CLEARANCE:g} m clear of the devices, props and workers "
+                                           "(allowed: auto, false)")
+    if spec is not None:
+        b.traffic.append(spec)
+
+
+def _check_spacing_placed(plan: _Plan, b: LayoutBuilder) -> None:
+    """A spec's work_zone.device_spacing_m is refused where no device line of its class took it: barriers and
+    fences stand end to end, and some layouts have no such taper (a one-lane taper's devices are 20 ft apart)."""
+    for cls, want in plan.spacing.items():
+        key = f"work_zone.device_spacing_m.{cls}_m"
+        if cls in b.unspaced:
+            element, dtype = b.unspaced[cls]
+            raise InputError(plan.source, key, f"{want:g} m, but the {element}'s {dtype} segments stand end to end "
+                                               "(MUTCD 6F.85) (allowed: with a point work_zone.device_type: "
+                                               "traffic_cone, drum, vertical_panel, type3_barricade)")
+        if cls not in b.spaced:
+            raise InputError(plan.source, key, f"{want:g} m, but this {plan.family} layout has no {cls} whose devices "
+                                               "it spaces (allowed: leave it out)")
+
+
+def _crew(plan: _Plan, b: LayoutBuilder, s_a: float, s_b: float, d_inner: float, d_outer: float) -> None:
+    """The work space's work vehicles and workers (LayoutBuilder.work_space_props), or the spec's props.workers
+    instead of the drawn workers: each inside the work space (s_m from s_a downstream, d_m from the device line's
+    face d_inner into the closed area, walk_m downstream from there) and clear of the work vehicles."""
+    asked = plan.zone.get("workers")
+    if asked is None:
+        b.work_space_props(s_a, s_b, d_inner, d_outer)
+        return
+    first, last = b.extent("work_space", s_a, s_b) or (s_a, s_b)  # between its devices (barriers end short)
+    start = max(0.0, -stated_down(s_a - first, 1))  # rounded up
+    length, room, half = stated_down(min(s_b, last) - s_a, 1), abs(d_outer - d_inner), PROP_SIZES["worker"][1] / 2
+    d_top = stated_down(room - half, 1)
+    for i, (s, d, walk) in enumerate(asked):
+        where = f"props.workers[{i}]"
+        if not start - 1e-9 <= s <= length + 1e-9:
+            raise InputError(plan.source, f"{where}.s_m", f"{s:g} m is outside the work space's devices (allowed: "
+                                                          f"{start:.1f}-{length:.1f}, m from its start downstream)")
+        if not half - 1e-9 <= d <= d_top + 1e-9:
+            allowed = f"{half:.1f}-{d_top:.1f}, m from the device line's face into it" if d_top >= half else \
+                "none: no room for a worker; an empty list"
+            raise InputError(plan.source, f"{where}.d_m", f"{d:g} m is outside the {room:.2f} m wide work space "
+                                                          f"(allowed: {allowed})")
+        if s + walk > length + 1e-9:
+            raise InputError(plan.source, f"{where}.walk_m", f"{walk:g} m from s_m {s:g} walks past the work space's "
+                                                             f"end (allowed: 0-{length - s:.1f})")
+    side = 1.0 if d_outer > d_inner else -1.0
+    vl, vw = PROP_SIZES["work_vehicle"][:2]
+    for vs, vd in b.work_space_props(s_a, s_b, d_inner, d_outer, workers=asked):
+        s0, d0 = vs - s_a, side * (vd - d_inner)
+        for i, (s, d, walk) in enumerate(asked):
+            if s - half < s0 + vl / 2 and s + walk + half > s0 - vl / 2 and abs(d - d0) < vw / 2 + half:
+                raise InputError(plan.source, f"props.workers[{i}]",
+                                 f"s_m {s:g}, d_m {d:g}{f', walk_m {walk:g}' if walk else ''} stands or walks in a "
+                                 f"work vehicle (s_m {s0 - vl / 2:.1f}-{s0 + vl / 2:.1f}, d_m {d0 - vw / 2:.1f}-"
+                                 f"{d0 + vw / 2:.1f}) (allowed: a place in the work space clear of it)")
 
 
 ARROW_BOARD_CLEAR = 0.3  # m from the edge line (or the device line) to the board's near side
@@ -555,12 +685,12 @@ def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t1 = tapers[-1][1]
     s_b1 = s_t1 + plan.buf("lane_closure_merge")
     s_w1 = s_b1 + p.workspace_length
-    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_d1 = s_w1 + plan.downstream_taper(len(closed))
     s_end = s_d1 + float(rng.uniform(60, 100))
     s_route0 = plan.route_start(s_t0 - plan.approach, s_t0 - 1.0 - shoulder_taper if shoulder_w >= 1.0 else s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
     del ref_len_guess, stations
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     _lanes(b, r)
     if shoulder_w >= 1.0:  # shoulder taper L/3 upstream of the merging taper
         s_shoulder = s_t0 - 1.0 - shoulder_taper
@@ -583,11 +713,12 @@ def lane_closure_merge(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("downstream_taper", Profile([(s_w1, d_line_t), (s_d1, outer_edge + sgn * 0.3)], ["linear"]),
                   s_w1, s_d1, ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
     b.sign("end_sign", s_d1 + 20.0, outer_edge + sgn * (shoulder_w + 1.0))
-    b.work_space_props(s_b1, s_w1, d_line_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer_edge + sgn * shoulder_w)
-    b.closed_area(s_t0, s_d1, Profile([(s_t0, outer_edge), (s_t1, open_edge), (s_w1, open_edge), (s_d1, outer_edge)],
-                                      ["linear", "linear", "linear"]), Profile.constant(outer_edge))
+    _crew(plan, b, s_b1, s_w1, d_line_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer_edge + sgn * shoulder_w)
     open_lanes = [i for i in range(n) if i not in closed]
     target = max(open_lanes) if side == "right" else min(open_lanes)
+    b.work_exit = (f"f{target}", s_b1, s_w1, d_line_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, sgn)
+    b.closed_area(s_t0, s_d1, Profile([(s_t0, outer_edge), (s_t1, open_edge), (s_w1, open_edge), (s_d1, outer_edge)],
+                                      ["linear", "linear", "linear"]), Profile.constant(outer_edge))
     start_lane = (min(closed) if side == "right" else max(closed)) if p.start_in_closed_lane else \
         int(rng.choice(open_lanes))
     d_start, d_target = r.forward_centre(start_lane), r.forward_centre(target)
@@ -639,7 +770,7 @@ def lane_shift_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_end = s_r1 + float(rng.uniform(60, 100))
     s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     lead = 0.3 * Ls  # moving away from the devices: the lane leads the device line
     shift = Profile([(s_t0 - lead, 0.0), (s_t1 - lead, -W), (s_w1 + lead, -W), (s_r1 + lead, 0.0)],
                     ["smooth", "linear", "smooth"])
@@ -656,7 +787,7 @@ def lane_shift_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("work_space", Profile.constant(dl_t), s_b1, s_w1, ttype, plan.tangent_spacing)
     b.device_line("return_taper", dev, s_w1, s_r1, ptype, plan.taper_spacing, 0.5 * plan.L(W), endpoints=False)
     b.sign("end_sign", s_r1 + 20.0, edge + r.shoulder_right + 1.0)
-    b.work_space_props(s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, edge + r.shoulder_right)
+    _crew(plan, b, s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, edge + r.shoulder_right)
     b.closed_area(s_t0, s_r1, dev.shifted(-_offset(ptype, p.face_gap)), Profile.constant(edge + r.shoulder_right))
     start_lane = int(rng.integers(0, n))
     b.option("main", "LANEFOLLOW", fwd[start_lane], s_route0, s_end)
@@ -723,12 +854,12 @@ def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t1 = tapers[-1][1]
     s_b1 = s_t1 + plan.buf(plan.family)
     s_w1 = s_b1 + p.workspace_length
-    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_d1 = s_w1 + plan.downstream_taper(n)
     s_back = s_d1 + plan.lane_change
     s_end = s_back + float(rng.uniform(60, 90))
     s_route0 = plan.route_start(tapers[0][0] - plan.approach, s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0 + 60, 20.0))
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     _lanes(b, r)
     _signs(b, plan, s_t0, outer + r.shoulder_right + 1.0)
     for k, (a, bb, d0, d1, lmin) in enumerate(tapers):
@@ -752,7 +883,7 @@ def merge_detour_return(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("downstream_taper", Profile([(s_w1, d_close), (s_d1, outer + 0.3)], ["linear"]), s_w1, s_d1,
                   ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
     b.sign("end_sign", s_back + 20.0, outer + r.shoulder_right + 1.0)
-    b.work_space_props(s_b1, s_w1, d_close + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
+    _crew(plan, b, s_b1, s_w1, d_close + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
     b.closed_area(tapers[0][0], s_d1, Profile([(tapers[0][0], outer), (s_t1, r.forward_left_edge),
                                                (s_w1, r.forward_left_edge), (s_d1, outer)],
                                               ["linear", "linear", "linear"]), Profile.constant(outer + r.shoulder_right))
@@ -866,11 +997,11 @@ def straight_within_lane(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t1 = s_t0 + Ls
     s_w0 = s_t1 + plan.buf(plan.family)
     s_w1 = s_w0 + p.workspace_length
-    s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_d1 = s_w1 + plan.downstream_taper(1)  # the shoulder
     s_end = s_d1 + float(rng.uniform(60, 100))
     s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     _lanes(b, r)
     dl = edge + sgn * _offset(ttype, p.face_gap)
     _signs(b, plan, s_t0, edge + sgn * (sh + 1.0))
@@ -881,7 +1012,7 @@ def straight_within_lane(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("downstream_taper", Profile([(s_w1, dl), (s_d1, edge + sgn * (sh - 0.25))], ["linear"]), s_w1, s_d1,
                   ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
     b.sign("end_sign", s_d1 + 20.0, edge + sgn * (sh + 1.0))
-    b.work_space_props(s_w0, s_w1, dl + sgn * M.DEVICE_SIZES[ttype][1] / 2, edge + sgn * (sh + 2.5))
+    _crew(plan, b, s_w0, s_w1, dl + sgn * M.DEVICE_SIZES[ttype][1] / 2, edge + sgn * (sh + 2.5))
     b.closed_area(s_t0, s_d1, Profile([(s_t0, edge + sgn * sh), (s_t1, edge), (s_w1, edge), (s_d1, edge + sgn * sh)],
                                       ["linear"] * 3), Profile.constant(edge + sgn * (sh + 2.5)))
     lane = n - 1 if side == "right" else 0
@@ -905,14 +1036,14 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         d_line = -(r.median / 2 + _offset(ttype, p.face_gap))
         d_line_p = -(r.median / 2 + _offset(ptype, p.face_gap))
         L = plan.L(w) * p.taper_factor
-        s_w0 = s_t0 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+        s_w0 = s_t0 + plan.downstream_taper(1)  # the oncoming lane's, at our upstream end
         s_w1 = s_w0 + p.workspace_length
         s_b1 = s_w1 + plan.buf(plan.family)
         s_t1 = s_b1 + L
         s_end = s_t1 + float(rng.uniform(40, 80))
         s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
         ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
-        b = LayoutBuilder(ref, r, rng)
+        b = LayoutBuilder(ref, r, rng, plan.spacing)
         _lanes(b, r)
         _signs(b, plan, s_t0, r.forward_right_edge + r.shoulder_right + 1.0)
         b.device_line("downstream_taper", Profile([(s_t0, outer - 0.3), (s_w0, d_line_p)], ["linear"]), s_t0, s_w0,
@@ -921,7 +1052,7 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         b.device_line("buffer", Profile.constant(d_line), s_w1, s_b1, ttype, plan.tangent_spacing, endpoints=False)
         b.device_line("merging_taper", Profile([(s_b1, d_line_p), (s_t1, outer - 0.3)], ["linear"]), s_b1, s_t1, ptype,
                       plan.taper_spacing, plan.L(w))
-        b.work_space_props(s_w0, s_w1, d_line - M.DEVICE_SIZES[ttype][1] / 2, outer - r.shoulder_left)
+        _crew(plan, b, s_w0, s_w1, d_line - M.DEVICE_SIZES[ttype][1] / 2, outer - r.shoulder_left)
         b.closed_area(s_t0, s_t1, Profile([(s_t0, outer), (s_w0, -r.median / 2), (s_b1, -r.median / 2), (s_t1, outer)],
                                           ["linear"] * 3), Profile.constant(outer - r.shoulder_left))
         closed_ids, side, s_zone_end = ["o0"], "left", s_t1
@@ -940,11 +1071,11 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         s_t1 = s_t0 + L
         s_b1 = s_t1 + plan.buf(plan.family)
         s_w1 = s_b1 + p.workspace_length
-        s_d1 = s_w1 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+        s_d1 = s_w1 + plan.downstream_taper(len(closed))
         s_end = s_d1 + float(rng.uniform(60, 100))
         s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
         ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0))
-        b = LayoutBuilder(ref, r, rng)
+        b = LayoutBuilder(ref, r, rng, plan.spacing)
         _lanes(b, r)
         sh = r.shoulder_right if side == "right" else r.shoulder_left
         _signs(b, plan, s_t0, outer + sgn * (sh + 1.0))
@@ -959,7 +1090,7 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
         b.device_line("downstream_taper", Profile([(s_w1, dl_p), (s_d1, outer + sgn * 0.3)], ["linear"]), s_w1, s_d1,
                       ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
         b.sign("end_sign", s_d1 + 20, outer + sgn * (sh + 1.0))
-        b.work_space_props(s_b1, s_w1, dl_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer + sgn * sh)
+        _crew(plan, b, s_b1, s_w1, dl_t + sgn * M.DEVICE_SIZES[ttype][1] / 2, outer + sgn * sh)
         b.closed_area(s_t0, s_d1, Profile([(s_t0, outer), (s_t1, open_edge), (s_w1, open_edge), (s_d1, outer)],
                                           ["linear"] * 3), Profile.constant(outer))
         closed_ids, s_zone_end = [f"f{i}" for i in closed], s_d1
@@ -974,6 +1105,24 @@ def open_lane_straight(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     p.extra.update(ego_lane=ego)
     return _finish(plan, b, layout_id, index, "main", [(s_route0, "LANEFOLLOW")], s_route0, s_t0, s_zone_end,
                    closed_ids, side, w)
+
+
+def _exit_gap(plan: _Plan) -> float:
+    """Length of the exit gap: the spec's exit_gap_m, or sized by its junction_distance_m (the junction, where the
+    ramp leaves the right lane, stands EXIT_AT of the gap after the work space's end), else max(70, 2.6 lane
+    changes)."""
+    if "junction_distance" not in plan.zone:
+        return plan.zone.get("exit_gap", max(70.0, 2.6 * plan.lane_change))
+    key, want = "work_zone.junction_distance_m", float(plan.zone["junction_distance"])
+    if "exit_gap" in plan.zone:
+        raise InputError(plan.source, key, f"give either exit_gap_m or junction_distance_m, not both (the junction "
+                                           f"stands {EXIT_AT:g} of the exit gap after the work space's end)")
+    lo, hi = EXIT_AT * EXIT_GAP[0], EXIT_AT * EXIT_GAP[1]
+    if not lo - 1e-9 <= want <= hi + 1e-9:
+        raise InputError(plan.source, key, f"{want:g} m is out of range: the junction stands {EXIT_AT:g} of the "
+                                           f"{EXIT_GAP[0]:g}-{EXIT_GAP[1]:g} m exit gap after the work space's end "
+                                           f"(allowed: {lo:.1f}-{hi:.1f})")
+    return want / EXIT_AT
 
 
 def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
@@ -991,17 +1140,17 @@ def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_t1 = s_t0 + L
     s_b1 = s_t1 + plan.buf(plan.family)
     s_w1 = s_b1 + p.workspace_length
-    gap = plan.zone.get("exit_gap", max(70.0, 2.6 * plan.lane_change))
+    gap = _exit_gap(plan)
     s_g1 = s_w1 + gap
-    s_exit = s_w1 + 0.55 * gap  # the ramp leaves the right lane inside the gap
+    s_exit = s_w1 + EXIT_AT * gap  # the ramp leaves the right lane inside the gap
     ramp_len = float(rng.uniform(120, 160))
     ramp_off = float(rng.uniform(18, 26))
     s_w2 = s_g1 + float(rng.uniform(40, 80))  # closed right lane continues past the gap
-    s_d1 = s_w2 + float(rng.uniform(*mutcd.DOWNSTREAM_TAPER))
+    s_d1 = s_w2 + plan.downstream_taper(1)
     s_end = max(s_d1, s_exit + ramp_len) + float(rng.uniform(60, 90))
     s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     _lanes(b, r)
     ramp = Profile([(s_exit, r.forward_centre(right)), (s_exit + ramp_len, r.forward_centre(right) + ramp_off)], ["smooth"])
     b.add_lane("ramp", "ramp", 1, w, ramp, "solid_white", "solid_white", s0=s_exit, s1=ref.length,
@@ -1021,7 +1170,7 @@ def exit_ramp(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     b.device_line("work_space", gore, s_gore0, s_w2, ptype, plan.tangent_spacing)
     b.device_line("downstream_taper", Profile([(s_w2, dl_p), (s_d1, outer + 0.3)], ["linear"]), s_w2, s_d1,
                   ptype, mutcd.DOWNSTREAM_SPACING, mutcd.DOWNSTREAM_TAPER[0], endpoints=False)
-    b.work_space_props(s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
+    _crew(plan, b, s_b1, s_w1, dl_t + M.DEVICE_SIZES[ttype][1] / 2, outer + r.shoulder_right)
     b.closed_area(s_t0, s_w1, Profile([(s_t0, outer), (s_t1, open_edge)], ["linear"]), Profile.constant(outer))
     b.closed_area(s_g1, s_d1, Profile([(s_w2, open_edge), (s_d1, outer)], ["linear"]),
                   Profile([(s_g1, outer), (s_w2, outer)], ["linear"]))
@@ -1067,16 +1216,43 @@ def _fork_profiles(r: RoadDraw, s_split: float, s_sep: float, sep: float):
 
 def _fork_nose(r: RoadDraw, p: RecipeParams, s_split: float, s_sep: float, sep: float) -> float:
     """Station of the gore nose: where the two branches' device lines are 0.4 m apart (as `fork` places it)."""
+    gl, gr = _fork_profiles(r, s_split, s_sep, sep)
+    s_grid = np.linspace(s_split, s_sep, 400)
+    return max(float(s_grid[np.argmax(_fork_gap(r, p, gl, gr, s_grid) >= 0.4)]), s_split + 10)
+
+
+def _fork_split(plan: _Plan, sep: float, drawn: float) -> tuple[float, float | None]:
+    """(split length, gore nose distance): the drawn split and the nose where its device lines part, or for the
+    spec's work_zone.junction_distance_m (the junction, the split, to the gore nose) the split that puts the nose
+    there: its devices part at a fixed fraction of the split (the branches' shape), so the split is
+    distance / fraction, within FORK_SPLIT."""
+    if "junction_distance" not in plan.zone:
+        return drawn, None
+    want = float(plan.zone["junction_distance"])
+    gl, gr = _fork_profiles(plan.road, 0.0, 1.0, sep)
+    part = lambda u: _fork_gap(plan.road, plan.p, gl, gr, np.array([u]))[0] - 0.4  # noqa: E731
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # bisection: where the two device lines are 0.4 m apart, on a split of length 1
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if part(mid) >= 0 else (mid, hi)
+    low, top = stated(max(FORK_NOSE_MIN, hi * FORK_SPLIT[0]), 1), stated(hi * FORK_SPLIT[1], 1)
+    if not low - 1e-9 <= want <= top + 1e-9:
+        raise InputError(plan.source, "work_zone.junction_distance_m",
+                         f"{want:g} m is out of range: the gore nose stands {hi:.3f} of the split after the junction, "
+                         f"the branches separating by {sep:.1f} m over {FORK_SPLIT[0]:g}-{FORK_SPLIT[1]:g} m "
+                         f"(allowed: {low:.1f}-{top:.1f})")
+    return want / hi, want
+
+
+def _fork_gap(r: RoadDraw, p: RecipeParams, gl: Profile, gr: Profile, s) -> np.ndarray:
+    """Lateral distance between a fork's two gore device lines (their centres) at stations s."""
     n, w = r.lanes_per_direction, r.lane_width
     ttype = "drum" if _tangent_type(p) in M.LINE_DEVICES else _tangent_type(p)
-    gl, gr = _fork_profiles(r, s_split, s_sep, sep)
     n_left = max(1, n // 2) if n > 1 else 1
-    left_ids = list(range(n_left)) if n > 1 else [0]
-    right_ids = list(range(n_left, n)) if n > 1 else [0]
-    inner_l = gl.shifted(r.forward_centre(left_ids[-1])).shifted(w / 2 + _offset(ttype, p.face_gap))
-    inner_r = gr.shifted(r.forward_centre(right_ids[0])).shifted(-(w / 2 + _offset(ttype, p.face_gap)))
-    s_grid = np.linspace(s_split, s_sep, 400)
-    return max(float(s_grid[np.argmax(inner_r(s_grid) - inner_l(s_grid) >= 0.4)]), s_split + 10)
+    lane_l, lane_r = (n_left - 1, n_left) if n > 1 else (0, 0)
+    inner_l = gl.shifted(r.forward_centre(lane_l)).shifted(w / 2 + _offset(ttype, p.face_gap))
+    inner_r = gr.shifted(r.forward_centre(lane_r)).shifted(-(w / 2 + _offset(ttype, p.face_gap)))
+    return inner_r(s) - inner_l(s)
 
 
 def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
@@ -1090,14 +1266,15 @@ def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     s_split = s_t0 + 20.0
     split_len = float(rng.uniform(70, 110))
     sep = float(rng.uniform(10, 16))  # lateral separation added between the branches
+    split_len, nose_at = _fork_split(plan, sep, split_len)
     s_sep = s_split + split_len
     s_w1 = s_sep + p.workspace_length
     if "workspace_length" in plan.asked:  # an asked work space is the gore's device-protected length
-        s_w1 = _fork_nose(r, p, s_split, s_sep, sep) + 3.0 + p.workspace_length
+        s_w1 = (s_split + nose_at if nose_at else _fork_nose(r, p, s_split, s_sep, sep)) + 3.0 + p.workspace_length
     s_end = s_w1 + float(rng.uniform(60, 100))
     s_route0 = plan.route_start(s_t0 - plan.approach, s_t0)
     ref = ReferenceLine(plan.reference(r.style, rng, s_t0, s_end - s_t0, 20.0, straight_zone=True))
-    b = LayoutBuilder(ref, r, rng)
+    b = LayoutBuilder(ref, r, rng, plan.spacing)
     n_left = max(1, n // 2) if n > 1 else 1
     left_ids = list(range(n_left)) if n > 1 else [0]
     right_ids = list(range(n_left, n)) if n > 1 else [0]
@@ -1125,15 +1302,15 @@ def fork(plan: _Plan, layout_id: str, index: int) -> M.Layout:
     inner_r = br[right_ids[0]].shifted(-(w / 2 + _offset(ttype, p.face_gap)))
     s_grid = np.linspace(s_split, s_sep, 400)
     s_nose = float(s_grid[np.argmax(inner_r(s_grid) - inner_l(s_grid) >= 0.4)])
-    s_nose = max(s_nose, s_split + 10)
+    s_nose = max(s_nose, s_split + 10) if nose_at is None else s_split + nose_at
     d_nose = 0.5 * float(inner_l(np.array([s_nose]))[0] + inner_r(np.array([s_nose]))[0])
     b.device_line("buffer", Profile.constant(d_nose), s_nose, s_nose, ptype, single=True)
     b.device_line("work_space", inner_l, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
     b.device_line("work_space", inner_r, s_nose + 3.0, s_w1, ttype, plan.tangent_spacing)
     # the crew works where the gore is full width, or (an asked work space ending before that) in its second half
     s_crew = s_sep if s_w1 > s_sep + 20.0 or "workspace_length" not in plan.asked else 0.5 * (s_nose + 3.0 + s_w1)
-    b.work_space_props(s_crew, s_w1, float(inner_l(np.array([s_crew]))[0]) + M.DEVICE_SIZES[ttype][1] / 2,
-                       float(inner_r(np.array([s_crew]))[0]) - M.DEVICE_SIZES[ttype][1] / 2)
+    _crew(plan, b, s_crew, s_w1, float(inner_l(np.array([s_crew]))[0]) + M.DEVICE_SIZES[ttype][1] / 2,
+          float(inner_r(np.array([s_crew]))[0]) - M.DEVICE_SIZES[ttype][1] / 2)
     b.closed_area(s_nose, s_w1, inner_l, inner_r)
     lane_l, lane_r = left_ids[-1], right_ids[0]
     start_lane = lane_l if p.command == "LEFT" else lane_r
@@ -1170,7 +1347,8 @@ def build_layout(town: str, family: str, seed: int, *, layout_id: str | None = N
     `road` and `zone` carry a spec's values (wzbench.scenarios.spec): road {speed_mph, lanes_per_direction,
     lane_width, shoulder_left, shoulder_right, median, two_way, curves}, zone {closed_lanes, side, shift_offset,
     workspace_length, buffer_length, exit_gap, arrow_board, parked_cars, speed_limit (mph), remark (lane shifts:
-    "scar" / "clean" re-mark the shifted path, wzbench.scenarios.remarking)}; a value the recipe
+    "scar" / "clean" re-mark the shifted path, wzbench.scenarios.remarking), device_spacing {taper, tangent},
+    downstream_taper, junction_distance, workers [(s, d, walk)]}; a value the recipe
     cannot honour is an InputError naming `source` and the spec key. `advance_signs`: "fit" lengthens the approach
     so that every advance warning sign stands on the map (refusing a layout where it cannot); "drop" (default: the
     v2 catalogue's search and the training sets, whose draws must not move) leaves out a sign that would stand

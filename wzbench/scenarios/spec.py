@@ -41,11 +41,18 @@ ZONE_NUMBERS = {  # spec key -> (recipe override or zone name, low, high, where 
     "speed_limit_mph": ("speed_limit", 10.0, 75.0, "zone"),  # and <= road.speed_mph (recipes.apply_zone_speed)
     "one_lane_taper_m": ("one_lane_taper", 15.24, 30.48, "zone"),  # 50-100 ft, MUTCD Table 6C-3
     "crossover_length_m": ("crossover_length", 10.0, 600.0, "zone"),  # and >= L / 2 of its shift (recipes)
+    "downstream_taper_m": ("downstream_taper", 15.24, 152.4, "zone"),  # and <= 100 ft a lane it returns (recipes)
+    "junction_distance_m": ("junction_distance", 10.0, 220.0, "zone"),  # and the family's own range (recipes)
 }
+# work_zone.device_spacing_m: the longest gap between devices' centres, m: at least 10 ft, at most MUTCD 6F.63's
+# maximum (1.0 x the speed in mph, in ft, on tapers; 2.0 x along tangents) at the road's speed (recipes; here: 75 mph)
+SPACING_KEYS = {"taper_m": ("taper", 3.0, 22.8), "tangent_m": ("tangent", 3.0, 45.6)}
+WORKER_KEYS = ("s_m", "d_m", "walk_m")
+MAX_WORKERS = 10
 TRAFFIC_CONTROLS = ("auto", "flagger", "signal", "none")
 ONCOMING_NUMBERS = {"rate_veh_h": ("rate", 30.0, 1500.0), "speed_mph": ("speed", 10.0, 75.0)}
 ZONE_KEYS = (*ZONE_NUMBERS, "side", "closed_lanes", "device_type", "arrow_board", "start_in_closed_lane",
-             "draw_device_type", "traffic_control", "remark")
+             "draw_device_type", "traffic_control", "remark", "device_spacing_m")
 # keys only some families can honour (a key set for another family is refused, never ignored)
 FAMILY_ONLY = {
     "work_zone.side": ("lane_closure_merge",),
@@ -61,6 +68,14 @@ FAMILY_ONLY = {
     "work_zone.one_lane_taper_m": ("merge_detour_return",),
     "work_zone.crossover_length_m": ("merge_detour_return",),
     "traffic.oncoming": ("merge_detour_return",),
+    "work_zone.device_spacing_m.taper_m": tuple(f for f in M.FAMILIES if f != "fork"),  # the fork has no taper
+    "work_zone.downstream_taper_m": tuple(f for f in M.FAMILIES if f not in ("lane_shift_return", "fork")),
+    "work_zone.junction_distance_m": ("exit_ramp", "fork"),  # the families whose road splits (model.Junction)
+}
+FAMILY_ONLY_WHY = {  # why a family cannot use a key, where the family list alone does not say it
+    "work_zone.downstream_taper_m": {"lane_shift_return": "its lanes come back through a return taper",
+                                     "fork": "its gore has no downstream taper"},
+    "work_zone.junction_distance_m": "its road has no junction",
 }
 COMMANDS = {"fork": ("LEFT", "RIGHT"), "exit_ramp": ("RIGHT", "STRAIGHT")}
 # the committed (v2) catalogue's specs: they compile as v2 did, a sign that would stand before the map start left
@@ -191,6 +206,41 @@ def _curves(road: dict, source: str) -> list[tuple[float, float]] | None:
     return out
 
 
+def _spacing(value, source: str) -> dict[str, float]:
+    """work_zone.device_spacing_m {taper_m, tangent_m} -> {"taper": m, "tangent": m} (the recipe checks each
+    against MUTCD 6F.63's maximum at the road's speed)."""
+    key = "work_zone.device_spacing_m"
+    if not isinstance(value, dict) or not value:
+        raise InputError(source, key, f"expected an object {{taper_m, tangent_m}} (either or both), got {value!r}")
+    _unknown(source, f"{key}.", value, tuple(SPACING_KEYS))
+    return {name: _number(value[k], source, f"{key}.{k}", lo, hi) for k, (name, lo, hi) in SPACING_KEYS.items()
+            if k in value}
+
+
+def _workers(value, source: str, moving: bool) -> list[tuple[float, float, float]]:
+    """props.workers: a list of {s_m, d_m, walk_m} -> [(s, d, walk)]; the recipe checks that each lies inside its
+    work space. `moving`: props.moving_workers (a walk needs it)."""
+    key = "props.workers"
+    if not isinstance(value, list) or len(value) > MAX_WORKERS:
+        raise InputError(source, key, f"expected a list of at most {MAX_WORKERS} {{s_m, d_m, walk_m}}, got {value!r}")
+    out = []
+    for i, w in enumerate(value):
+        where = f"{key}[{i}]"
+        if not isinstance(w, dict):
+            raise InputError(source, where, f"expected {{s_m, d_m, walk_m}}, got {w!r}")
+        _unknown(source, f"{where}.", w, WORKER_KEYS)
+        for k in ("s_m", "d_m"):
+            if k not in w:
+                raise InputError(source, f"{where}.{k}", "missing required key")
+        s = _number(w["s_m"], source, f"{where}.s_m", 0.0, 400.0)
+        d = _number(w["d_m"], source, f"{where}.d_m", 0.0, 10.0)
+        walk = _number(w.get("walk_m", 0.0), source, f"{where}.walk_m", 0.0, 400.0)
+        if walk > 0 and not moving:
+            raise InputError(source, f"{where}.walk_m", f"{walk:g} m, but props.moving_workers is false (allowed: 0)")
+        out.append((s, d, walk))
+    return out
+
+
 def spec_from_dict(data: dict, source: str = "<spec>") -> LayoutSpec:
     """Check every key of a parsed spec; InputError on the first problem."""
     _unknown(source, "", data, TOP_KEYS)
@@ -204,7 +254,7 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> LayoutSpec:
     index = None if data.get("index") is None else _number(data["index"], source, "index", 0, 10**6, integer=True)
     road = _section(data, "road", source, ROAD_KEYS)
     zone = _section(data, "work_zone", source, ZONE_KEYS)
-    props = _section(data, "props", source, ("parked_cars", "moving_workers"))
+    props = _section(data, "props", source, ("parked_cars", "moving_workers", "workers", "work_vehicle_exit"))
     traffic = _section(data, "traffic", source, ("lead_vehicle", "oncoming"))
     route = _section(data, "route", source, ROUTE_KEYS)
     spec = LayoutSpec(source, layout_id, town, family, seed, index)
@@ -215,9 +265,14 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> LayoutSpec:
     present = {f"road.{k}" for k in road} | {f"work_zone.{k}" for k in zone} | ({"command"} if "command" in data
                                                                                  else set()) \
         | {f"traffic.{k}" for k in traffic}
+    if isinstance(zone.get("device_spacing_m"), dict):
+        present |= {f"work_zone.device_spacing_m.{k}" for k in zone["device_spacing_m"]}
     for key, families in FAMILY_ONLY.items():
         if key in present and family not in families:
-            raise InputError(source, key, f"not used by family {family} (used by: {', '.join(families)})")
+            why = FAMILY_ONLY_WHY.get(key, "")
+            why = why.get(family, "") if isinstance(why, dict) else why
+            raise InputError(source, key, f"not used by family {family}{': ' + why if why else ''} (used by: "
+                                          f"{', '.join(families)})")
     for key, (name, lo, hi) in ROAD_NUMBERS.items():
         if key in road:
             spec.road[name] = _number(road[key], source, f"road.{key}", lo, hi, integer=isinstance(lo, int))
@@ -256,6 +311,15 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> LayoutSpec:
         spec.zone["moving_workers"] = _bool(props["moving_workers"], source, "props.moving_workers")
     if "parked_cars" in props:
         spec.zone["parked_cars"] = _bool(props["parked_cars"], source, "props.parked_cars")
+    if "work_vehicle_exit" in props:  # v4: a work vehicle pulls out of the work space (scenarios.work_vehicle)
+        value = props["work_vehicle_exit"]
+        if value not in ("auto", True, False) or isinstance(value, (int, float)) and not isinstance(value, bool):
+            raise InputError(source, "props.work_vehicle_exit", f"unknown value {value!r} (allowed: auto, true, false)")
+        spec.zone["work_vehicle_exit"] = value
+    if "workers" in props:
+        spec.zone["workers"] = _workers(props["workers"], source, spec.zone.get("moving_workers", True))
+    if "device_spacing_m" in zone:
+        spec.zone["device_spacing"] = _spacing(zone["device_spacing_m"], source)
     if "remark" in zone:  # v4 lane shifts re-marked (wzbench.scenarios.remarking): true = "scar"
         rm = zone["remark"]
         if rm not in (True, False, *M.REMOVALS) or isinstance(rm, (int, float)) and not isinstance(rm, bool):
@@ -311,6 +375,7 @@ def build_from_spec(spec: LayoutSpec, index: int | None = None, validate: bool =
         zone.setdefault("moving_workers", True)  # v4: the work space's workers walk
         zone.setdefault("crossover", True)  # v4: multi-lane detours cross the median through a crossover
         zone.setdefault("remark", "scar")  # v4: lane shifts re-marked, the old lines ground off (remarking)
+        zone.setdefault("work_vehicle_exit", "auto")  # v4: a work vehicle pulls out of the work space where it can
     layout = build_layout(spec.town, spec.family, spec.seed, layout_id=spec.layout_id, index=idx or 0,
                           device_type=spec.draw_device_type or spec.device_type, overrides=dict(spec.overrides),
                           road=dict(spec.road), zone=zone, source=spec.source, validate=validate,

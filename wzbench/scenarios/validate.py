@@ -16,7 +16,7 @@ import numpy as np
 from wzbench.geometry import as_points, headings, point_rect_distance, segment_lengths
 from wzbench.scenarios import measure as MS
 from wzbench.scenarios import model as M
-from wzbench.scenarios import mutcd
+from wzbench.scenarios import mutcd, work_vehicle
 from wzbench.scenarios.remarking import check_remarking
 from wzbench.scenarios.routes_xml import WAYPOINT_STEP, RouteEntry, route_id_for
 
@@ -111,7 +111,7 @@ def check_tapers(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFra
         if line.kind == "downstream_taper":
             lanes = MS.lanes_at(layout, frame, 0.5 * (line.s_first + line.s_last))
             _, ids = MS.crossed_width(lanes, float(d_a), float(d_b), ("travel",))
-            top = mutcd.DOWNSTREAM_TAPER[1] * max(1, len(ids))
+            top = mutcd.DOWNSTREAM_TAPER_RULE[1] * max(1, len(ids))
             own = float(line.s[-1] - line.s[0])  # its own devices (the line before may end a barrier early)
             if own > top + PLACEMENT_TOL:
                 out.append(f"{where}: measured {own:.1f} m, required <= {top:.1f} m (100 ft per lane, "
@@ -120,8 +120,8 @@ def check_tapers(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFra
 
 
 def check_spacing(layout: M.Layout, lines: list[MS.DeviceLine]) -> list[str]:
-    """Gaps between consecutive devices along the lane: <= S ft (S in mph) on tapers, <= 2 S ft along tangents,
-    about 20 ft (6 m) on downstream tapers; line devices end to end (joints <= 0.5 m). MUTCD 6F.63."""
+    """Gaps between consecutive devices along the lane: <= S ft (S in mph) on tapers and crossovers, <= 2 S ft along
+    tangents, about 20 ft (6 m) on downstream tapers; line devices end to end (joints <= 0.5 m). MUTCD 6F.63."""
     out = []
     v = MS.road_speed(layout)
     for line in lines:
@@ -139,7 +139,7 @@ def check_spacing(layout: M.Layout, lines: list[MS.DeviceLine]) -> list[str]:
             continue
         if line.kind == "downstream_taper":
             limit, rule = mutcd.DOWNSTREAM_SPACING, "about 20 ft on a downstream taper"
-        elif line.kind in TAPER_KINDS:
+        elif line.kind in TAPER_KINDS or line.kind == "crossover":
             limit, rule = mutcd.taper_spacing_max(v), f"S ft on a taper at {v / mutcd.MPH:.0f} mph"
         elif line.kind in TANGENT_KINDS:
             limit, rule = mutcd.tangent_spacing_max(v), f"2 S ft along a tangent at {v / mutcd.MPH:.0f} mph"
@@ -213,12 +213,19 @@ def check_work_space(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.Roa
                        "(MUTCD 6C.06)")
             continue
         d_route = float(np.interp(sp, rs[o], rd[o]))
-        if not any(np.sign(dp - float(ln.fit(sp))) != np.sign(d_route - float(ln.fit(sp))) for ln in cover):
-            line = min(cover, key=lambda ln: abs(float(ln.fit(sp)) - dp))
+        if not any(np.sign(dp - _line_offset(ln, sp)) != np.sign(d_route - _line_offset(ln, sp)) for ln in cover):
+            line = min(cover, key=lambda ln: abs(_line_offset(ln, sp) - dp))
             out.append(f"work_space: {p.kind} {p.prop_id} at s={sp:.1f}, d={dp:.1f} stands on the traffic side of "
-                       f"work_space #{line.index} (devices at d={float(line.fit(sp)):.1f}, route at d={d_route:.1f}; "
-                       "MUTCD 6C.06)")
+                       f"work_space #{line.index} (devices at d={_line_offset(line, sp):.1f}, route at "
+                       f"d={d_route:.1f}; MUTCD 6C.06)")
     return out
+
+
+def _line_offset(line: MS.DeviceLine, s: float) -> float:
+    """A device line's offset at station s, between its devices (a fork's gore lines curve: no straight fit)."""
+    if len(line.s) < 2 or np.ptp(line.s) < 1e-6:
+        return float(np.mean(line.d))
+    return float(np.interp(s, line.s, line.d))
 
 
 def check_signs(layout: M.Layout, lines: list[MS.DeviceLine], frame: MS.RoadFrame) -> list[str]:
@@ -516,7 +523,7 @@ def validate_layout(layout: M.Layout) -> list[str]:
                 + check_arrow_boards(layout, lines, frame) + check_label(layout) + check_corridor(layout, obs)
                 + check_options(layout, obs) + check_route(layout) + check_signs_passed(layout)
                 + check_remarking(layout, frame) + check_controls(layout, lines, frame) + check_walks(layout, frame)
-                + check_crossovers(layout, lines))
+                + check_crossovers(layout, lines) + work_vehicle.problems(layout))
     if not layout.devices:
         problems.append("layout has no devices")
     return [f"{layout.layout_id}: {p}" for p in problems]

@@ -276,9 +276,13 @@ class Scene:
                     if len(hit) and g.name[5:] in M.CONTROL_PROPS:
                         self._control_props.append((g, int(hit[0]), ci, direction))
         self.traffic_group = Group("traffic", MS.car(), MS.nominal_size("car"))
+        # v4: a work vehicle pulling out of the work space is traffic drawn as the work vehicle it is
+        self.work_traffic_group = (Group("traffic:work_vehicle", MS.work_vehicle(), MS.nominal_size("work_vehicle"))
+                                   if any(t.kind == "work_vehicle" for t in layout.traffic) else None)
         self.traffic_state = np.zeros((0, 6))  # x, y, yaw, speed, length, width per traffic vehicle (update)
         self.max_traffic = max(1, len(layout.traffic))
-        self.groups = self._dev_groups + self._prop_groups + [self.traffic_group]
+        self.groups = self._dev_groups + self._prop_groups + [self.traffic_group] + (
+            [self.work_traffic_group] if self.work_traffic_group else [])
         self.version = 0
 
     @staticmethod
@@ -303,12 +307,17 @@ class Scene:
             for g in self._prop_groups:
                 self._fill(g, props.xy, props.yaw, None)
         tr = list(traffic or [])
-        g = self.traffic_group
-        d = np.zeros((len(tr), INSTANCE_FLOATS), dtype=np.float32)
-        for k, v in enumerate(tr):
-            d[k] = (v.x, v.y, v.yaw, 0.0, v.length / g.nominal[0], v.width / g.nominal[1], 1.0,
-                    (v.vehicle_id * 5) % 6, g.nominal[2], v.width)
-        g.data = d
+        work = self.work_traffic_group
+        is_work = [work is not None and getattr(v, "kind", "") == "work_vehicle" for v in tr]
+        for g, mine in ((self.traffic_group, False), (work, True)):
+            if g is None:
+                continue
+            vs = [v for v, w in zip(tr, is_work) if w == mine]
+            d = np.zeros((len(vs), INSTANCE_FLOATS), dtype=np.float32)
+            for k, v in enumerate(vs):
+                d[k] = (v.x, v.y, v.yaw, 0.0, v.length / g.nominal[0], v.width / g.nominal[1], 1.0,
+                        (v.vehicle_id * 5) % 6, g.nominal[2], v.width)
+            g.data = d
         # the physical camera's spray, traffic lamps and glare read the traffic's speeds (weather_effects)
         self.traffic_state = np.array([(v.x, v.y, v.yaw, float(getattr(v, "speed", 0.0)), v.length, v.width)
                                        for v in tr], dtype=np.float64).reshape(-1, 6)

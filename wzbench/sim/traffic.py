@@ -7,7 +7,9 @@ one. A vehicle on a closed lane looks for a gap on the nearest open corridor lan
 it is within MERGE_ZONE of the lane end; the gap test (both its own and the new follower's IDM deceleration
 >= -B_SAFE and a minimum physical gap) is checked every tick, so a vehicle that had to stop at the lane end
 merges as soon as a gap opens. The lateral move follows a smoothstep over LC_LENGTH metres of travel.
-A vehicle leaves the world (``active = False``) when it passes the end of its path.
+A vehicle leaves the world (``active = False``) when it passes the end of its path. A work vehicle (Scenarios
+v4) waits parked in the work space, beside its path, until it takes its gap (:func:`pulls_out`), then pulls out
+along the lane change it was given and drives on as traffic.
 """
 from __future__ import annotations
 
@@ -26,6 +28,12 @@ LOOKAHEAD = 80.0
 MERGE_ZONE = 80.0
 LC_MIN_LENGTH = 15.0
 LANE_END_MARGIN = 1.0
+WORK_VEHICLE = "work_vehicle"
+# HCM 2010 Exhibit 19-10 (two-way stop control): base critical headway of a minor-street right turn onto a
+# four-lane major street 6.9 s, plus the heavy-vehicle adjustment 2.0 s (four-lane); a work vehicle pulling out of
+# the work space into the open lane from a standstill accepts that gap
+PULL_OUT_GAP_S = 6.9 + 2.0
+PULL_OUT_LOOK = 400.0  # m behind it that the driver watches for approaching vehicles
 
 
 def idm_accel(v: float, v0: float, t_headway: float, gap: float = math.inf, v_lead: float = 0.0) -> float:
@@ -58,6 +66,8 @@ class TrafficVehicle:
     target: Path | None = field(default=None, repr=False)  # open lane to merge into (closed-lane vehicles)
     active: bool = True
     merged: bool = False
+    parked: bool = False  # a work vehicle waiting in the work space for its gap (kind "work_vehicle")
+    gap_s: float = 0.0  # the time gap it accepts to pull out, s
 
     def offset(self) -> tuple[float, float]:
         """Current lateral offset from the path and its derivative along s."""
@@ -76,8 +86,9 @@ class TrafficVehicle:
         self.x, self.y, self.yaw = x, y, h + math.atan(doff)
 
     def as_tuple(self) -> tuple:
-        return (self.vehicle_id, self.x, self.y, self.yaw, self.speed, self.s, self.offset0, self.lc_s0,
+        base = (self.vehicle_id, self.x, self.y, self.yaw, self.speed, self.s, self.offset0, self.lc_s0,
                 self.lc_len, float(self.active), float(self.merged))
+        return base + (float(self.parked),) if self.kind == WORK_VEHICLE else base
 
 
 def _ahead_on(path: Path, s_self: float, lat_self: float, width: float, others: list[tuple], horizon: float,
@@ -155,6 +166,10 @@ def step_traffic(vehicles: list[TrafficVehicle], ego: tuple, dt: float, grip: fl
     plans = []
     for v in act:
         others = [o for o in everyone if o[0] != v.vehicle_id]
+        if v.parked:
+            v.parked = not pulls_out(v, others, ego)
+            if v.parked:
+                continue
         off, _ = v.offset()
         lead, _ = _ahead_on(v.path, v.s, off, v.width, others, LOOKAHEAD)
         acc = idm_accel(v.speed, v.v0, v.t_headway)
@@ -180,6 +195,25 @@ def step_traffic(vehicles: list[TrafficVehicle], ego: tuple, dt: float, grip: fl
         if v.s - 0.5 * v.length > v.path.length:
             v.active = False
         v.place()
+
+
+def pulls_out(v: TrafficVehicle, others: list[tuple], ego: tuple) -> bool:
+    """Whether a parked work vehicle pulls out now. It leaves just before the ego passes: when the ego (in any lane
+    of its direction) is between its accepted gap and one second more from it, provided the nearest vehicle
+    approaching in the lane it joins is at least that gap away and nothing stands in that lane within its pull-out
+    length ahead. An ego that stands, or has passed, keeps it waiting."""
+    key, ex, ey, ev, eyaw, elen = ego[:6]
+    s_e, _lat = v.path.project1(ex, ey, v.s - math.hypot(ex - v.x, ey - v.y))
+    v_e = ev * math.cos(eyaw - v.path.pose(s_e)[2])
+    if v_e < 0.5 or s_e >= v.s:
+        return False
+    if not v.gap_s <= (v.s - s_e - 0.5 * (v.length + elen)) / v_e <= v.gap_s + 1.0:
+        return False
+    lead, _ = _ahead_on(v.path, v.s, 0.0, v.width, others, v.lc_len + v.length)
+    if lead is not None:
+        return False
+    _, follow = _ahead_on(v.path, v.s, 0.0, v.width, others, PULL_OUT_LOOK, behind=PULL_OUT_LOOK)
+    return follow is None or (follow[0] - 0.5 * (v.length + follow[2])) / max(follow[1], 0.1) >= v.gap_s
 
 
 def _gap_ok(v: TrafficVehicle, others: list[tuple]):

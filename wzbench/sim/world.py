@@ -36,7 +36,7 @@ from wzbench.sim.grid import AllPairs, Grid
 from wzbench.sim.road import build_network, build_paths
 from wzbench.sim.movers import Walker
 from wzbench.sim.signals import ControlMachine, Mover, stop_rules
-from wzbench.sim.traffic import TrafficVehicle, step_traffic
+from wzbench.sim.traffic import PULL_OUT_GAP_S, WORK_VEHICLE, TrafficVehicle, step_traffic
 from wzbench.sim.tyres import DEFAULT_WEATHER_MODEL, WEATHER_MODELS, grip_limit
 from wzbench.tables import DeviceArrays
 
@@ -208,6 +208,9 @@ class World:
                                     t_headway=float(self.rng.uniform(1.2, 1.8)))
                 tv.speed = tv.v0
                 tv.target = self._merge_target(path)
+                if spec.kind == WORK_VEHICLE:  # parked beside its path until it takes its gap (v4)
+                    tv.speed, tv.parked, tv.gap_s = 0.0, True, PULL_OUT_GAP_S
+                    tv.offset0, tv.lc_s0, tv.lc_len = spec.offset, spec.s0, spec.pull_out
                 tv.place()
                 self._traffic.append(tv)
                 self._phys.add_vehicle(tv.vehicle_id, tv.x, tv.y, tv.yaw, tv.length, tv.width)
