@@ -21,6 +21,9 @@ the shared BF++ controller (pure pursuit 6 m, LiDAR speed governor, agents/contr
    than 2 MARGIN is driven down its middle. Lane mode: the midpoint of the two tracked lines. The ego-frame
    centreline goes to BFPPController.aim_point / steer; speed from BFPPController.governor on the perception
    sweep moved into the utility LiDAR's frame, capped at ZONE_SPEED in the work zone.
+5. Traffic control (agents.stop_perception): a STOP paddle or a red / yellow lens read by the front camera where
+   the LiDAR finds a tall roadside object; the car stops short of it and waits for the paddle to turn SLOW or the
+   lens green.
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.interpolate import CubicSpline
 
+from agents import stop_perception
 from agents.control import BFPPController
 from agents.tfpp.bev import lidar_to_vehicle
 from wzbench.api.config import check_config_keys
@@ -318,23 +322,34 @@ class RulesAgent:
 
     @classmethod
     def check_config(cls, config: dict) -> None:
-        """Before any route: only the key `grouping`, chain or hull."""
-        check_config_keys(config, ("grouping",), "rules")
+        """Before any route: the keys `grouping` (chain or hull) and `controls` (true: stop for STOP / red, the
+        default; false: ignore traffic control, as before it was built)."""
+        check_config_keys(config, ("grouping", "controls"), "rules")
         if config.get("grouping", "chain") not in ("chain", "hull"):
             raise InputError("--agent-config", "grouping", f"{config['grouping']!r} is not one of chain, hull")
+        if not isinstance(config.get("controls", True), bool):
+            raise InputError("--agent-config", "controls", f"{config['controls']!r} is not true or false")
 
-    def __init__(self, grouping: str = "chain", **_):
+    @classmethod
+    def from_config(cls, config: dict) -> "RulesAgent":
+        """Built with the config's keys, so that `controls` is known when sensors() is asked."""
+        return cls(**{k: config[k] for k in ("grouping", "controls") if k in config})
+
+    def __init__(self, grouping: str = "chain", controls: bool = True, **_):
         self.grouping = grouping
+        self.obey_controls = controls
         self.mode = "map"
         self.debug: dict = {}
 
     def sensors(self):
-        return [SensorSpec(LIDAR, "lidar_perception", x=1.6, y=0.0, z=1.7, params={"preset": "perception"}),
-                SensorSpec(GNSS, "gnss"), SensorSpec(IMU, "imu"), SensorSpec(SPEEDOMETER, "speed")]
+        rig = [SensorSpec(LIDAR, "lidar_perception", x=1.6, y=0.0, z=1.7, params={"preset": "perception"}),
+               SensorSpec(GNSS, "gnss"), SensorSpec(IMU, "imu"), SensorSpec(SPEEDOMETER, "speed")]
+        return rig[:1] + [stop_perception.camera_spec()] + rig[1:] if self.obey_controls else rig
 
     def setup(self, plan, config=None) -> None:
         config = dict(config or {})
         self.grouping = config.get("grouping", self.grouping)
+        self.obey_controls = config.get("controls", self.obey_controls)
         if self.grouping not in ("chain", "hull"):
             raise ValueError(f"grouping must be 'chain' or 'hull', got {self.grouping!r}")
         xy = np.asarray(plan.xy, dtype=float)
@@ -352,6 +367,8 @@ class RulesAgent:
         self.route = np.vstack([self.route, self.route[-1] + np.arange(1, 61)[:, None] * h])
         self.index = 0
         self.controller = BFPPController()
+        self.controls = stop_perception.StopPerception()
+        self.elements = []
 
     def _reference(self, x: float, y: float, yaw: float) -> np.ndarray:
         lo, hi = max(0, self.index - 5), min(len(self.route), self.index + 80)
@@ -369,6 +386,7 @@ class RulesAgent:
         el_sd = [frame.to_sd(e.pts) for e in elements]
         zone = [e for e in el_sd if np.any((e[:, 0] > -2.0) & (e[:, 0] < ZONE_AHEAD) & (np.abs(e[:, 1]) < ZONE_LATERAL))]
         d_ego = float(frame.to_sd(np.zeros((1, 2)))[0, 1])
+        self.elements = elements
         self.debug = {"elements": len(elements), "vehicles": len(vehicles)}
         if zone:
             groups = group_hull(el_sd) if self.grouping == "hull" else group_chain(el_sd)
@@ -399,6 +417,12 @@ class RulesAgent:
         if self.mode == "workzone":
             v_des = min(v_des, ZONE_SPEED)
         v = float(obs["speed"][1]["speed"])
+        if self.obey_controls:
+            _, image = obs[stop_perception.CAMERA_ID]
+            v_stop = self.controls.update(np.asarray(image), self.elements, (float(x), float(y), yaw), v, timestamp)
+            self.debug.update(self.controls.debug)
+            if v_stop is not None:
+                v_des = min(v_des, v_stop)
         throttle, brake = BFPPController.actuation(v_des, v)
         return Control(throttle=float(throttle), steer=float(np.clip(steer, -1, 1)), brake=float(brake))
 
