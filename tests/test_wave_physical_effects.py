@@ -36,10 +36,11 @@ TOWN, K = "town10", 7  # a lane shift whose one traffic car comes the other way,
 SEED, FRAME = 123457, 3  # the camera's seed and the frame index, the same for both renderers
 # sha256 of the carla-model frames (image and raster pixels, LiDAR points and tags, annotation bytes) written by
 # the code before the poses carried motion and traffic (revision 963a994)
+ROOT = Path(__file__).resolve().parents[1]
 CARLA_BEFORE = {
     "town10_lane_closure_merge_000_main_r0_0000": "3dca23e0cd7c9f761db15ed7a8476f4fc01bc9dad454680dbb3824cb37878a0e",
     "town10_lane_closure_merge_000_main_r0_0073": "f76290b57f67b9b75e6bd079b0f983e1c11b3fc2e45cd65950e41ff56a7da1d3",
-    "town10_lane_shift_return_007_main_a0_0003": "1e0ff16509018737ce0f2287bfb553e463b004f0ffc29f0183f61b70534d0771",
+    "town10_lane_shift_return_007_main_a0_0003": "6aabaf4eadeee2aa0c18c1eb1195332428c86e18c053a09244634198a7223599",
 }
 
 
@@ -81,7 +82,8 @@ def frame_digest(out: Path, name: str) -> str:
     with np.load(out / "lidar" / f"{name}.npz") as z:
         h.update(z["points"].tobytes())
         h.update(z["tags"].tobytes())
-    h.update((out / "annotations" / f"{name}.json").read_bytes())
+    # a rollout's annotation names its agent's file: hashed with the checkout's own root left out
+    h.update((out / "annotations" / f"{name}.json").read_text().replace(str(ROOT), "<root>").encode())
     return h.hexdigest()
 
 
